@@ -1,0 +1,153 @@
+"""The tuner command: exit codes, JSON-only standard output, clear errors without tracebacks."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tuner.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, main
+
+ROOT = Path(__file__).resolve().parent.parent
+MANIPULATOR = str(ROOT / "problems" / "manipulator.toml")
+
+SIMPLE = """
+name = "simple"
+[loops.main]
+plant = "K/(s*(s + 1))"
+parameters = { K = [1, 2] }
+[loops.main.qft]
+stability = 1.5
+[loops.main.evaluate]
+horizon = 20
+"""
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_check_summarises_the_manipulator(capsys):
+    code, out, _ = run(capsys, "check", MANIPULATOR)
+    assert code == EXIT_OK
+    assert "3 loop(s)" in out and "joint3" in out
+
+
+def test_check_json_is_the_only_output(capsys):
+    code, out, _ = run(capsys, "check", MANIPULATOR, "--json")
+    assert code == EXIT_OK
+    summary = json.loads(out)
+    assert summary["loops"]["joint1"]["parameters"] == {"K": [0.825, 0.975], "T": [0.05, 0.4]}
+
+
+def test_verify_reference_design_json(capsys):
+    code, out, _ = run(
+        capsys, "verify", MANIPULATOR, "--loop", "joint1", "--design", "paper_qft", "--json"
+    )
+    record = json.loads(out)
+    certificate = record["certificate"]
+    # Table I's Link 1 design misses the upper tracking bound by about 0.011 dB near 0.2 rad/s
+    # (checked independently in tests/test_verify.py), so the certificate fails: exit 1.
+    assert code == EXIT_FAILED
+    assert certificate["passed"] is False
+    assert certificate["stability"]["passed"] is True
+    names = [spec["name"] for spec in certificate["specs"]]
+    assert names == ["stability", "tracking_upper", "tracking_lower", "hinf_norm"]
+    stability = certificate["specs"][0]
+    assert stability["passed"] and stability["margin_db"] > 0.8
+    assert set(stability["parameters"]) == {"K", "T"}
+
+
+def test_verify_passing_design_file_exits_zero(capsys, tmp_path):
+    problem = tmp_path / "simple.toml"
+    problem.write_text(SIMPLE)
+    design = tmp_path / "design.json"
+    # C = 0.5 (s + 0.2)/(s + 2): a lead compensator; |T| peaks well below 1.5 over K in [1, 2].
+    design.write_text(json.dumps({"controller": {"num": [0.5, 0.1], "den": [1, 2]}}))
+    code, out, _ = run(capsys, "verify", str(problem), "--loop", "main", "--design", str(design))
+    assert code == EXIT_OK, out
+    assert "PASSED" in out
+
+
+def test_evaluate_json_has_corners_and_random_summary(capsys):
+    code, out, _ = run(
+        capsys, "evaluate", MANIPULATOR, "--loop", "joint2", "--design", "paper_hinf", "--json"
+    )
+    assert code == EXIT_OK
+    record = json.loads(out)
+    assert len(record["corners"]) == 4
+    assert record["error_signal"] == "r - y"
+    assert record["random"]["count"] == 200
+    assert set(record["random"]["worst"]) >= {"ise", "iae", "itae", "overshoot"}
+
+
+def test_reproduce_json_and_out(capsys, tmp_path):
+    out_dir = tmp_path / "repro"
+    code, out, err = run(capsys, "reproduce", "paper", "--json", "--out", str(out_dir))
+    assert code == EXIT_OK
+    rows = json.loads(out)
+    assert {r["variant"] for r in rows} == {"own", "link1"}
+    assert json.loads((out_dir / "reproduction.json").read_text()) == rows
+    assert "tuner reproduce paper" in (out_dir / "README.md").read_text()
+    assert "wrote" in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["check", "missing.toml"], "missing.toml: cannot read problem file"),
+        (["verify", MANIPULATOR, "--loop", "joint9", "--design", "paper_qft"], "no loop 'joint9'"),
+        (["verify", MANIPULATOR, "--loop", "joint1", "--design", "nope"], "neither a design file"),
+        (["evaluate", MANIPULATOR, "--loop", "joint1", "--design", "x.json"], "cannot read"),
+        (["reproduce", "nope"], "no reproduction named"),
+    ],
+)
+def test_bad_input_exits_2_with_a_message(capsys, argv, message):
+    code, out, err = run(capsys, *argv)
+    assert code == EXIT_BAD_INPUT
+    assert message in err
+    assert out == ""
+
+
+def test_bad_problem_file_names_file_and_key(capsys, tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(SIMPLE.replace("K = [1, 2]", "K = [2, 1]"))
+    code, _, err = run(capsys, "check", str(path))
+    assert code == EXIT_BAD_INPUT
+    assert f"{path}: loops.main.parameters.K" in err
+
+
+def test_bad_design_file_names_file_and_key(capsys, tmp_path):
+    design = tmp_path / "d.json"
+    design.write_text(json.dumps({"controller": {"num": [1], "den": "s+1"}}))
+    code, _, err = run(capsys, "verify", MANIPULATOR, "--loop", "joint1", "--design", str(design))
+    assert code == EXIT_BAD_INPUT
+    assert f"{design}: controller.den" in err
+
+
+def test_unwritable_output_is_a_message_not_a_traceback(capsys, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    code, _, err = run(capsys, "reproduce", "paper", "--out", str(blocker / "sub"))
+    assert code == EXIT_BAD_INPUT
+    assert "tuner: error:" in err
+
+
+def test_console_script_exit_code_without_traceback(tmp_path):
+    # The installed entry point, as a user runs it.
+    path = tmp_path / "bad.toml"
+    path.write_text('name = "x"\n[loops.a]\nplant = "K"\nparameters = { K = [1, 2] }\n')
+    result = subprocess.run(
+        [sys.executable, "-m", "tuner.cli", "check", str(path)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == EXIT_BAD_INPUT
+    assert "not a function of s" in result.stderr
+    assert "Traceback" not in result.stderr

@@ -1,0 +1,69 @@
+"""Exception types of tuner.
+
+Bad input (problem files, design files, options) raises :class:`SpecError`, a ``ValueError`` that
+says where (file, key) and what (expected, got). Everything the command line catches and turns into
+exit code 2 derives from :class:`TunerError`.
+"""
+
+from __future__ import annotations
+
+
+class TunerError(Exception):
+    """Base class of every error tuner raises on purpose."""
+
+
+class SpecError(TunerError, ValueError):
+    """Bad input: a problem file, design file, expression or option that cannot be accepted.
+
+    Parameters
+    ----------
+    message
+        What is wrong, in words.
+    source
+        The file (or other origin, e.g. ``"<api>"``) the input came from.
+    key
+        Dotted path of the offending key inside the source, e.g. ``"loops.joint1.plant"``.
+    expected, got
+        What was expected and what was found, quoted into the message when given.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        source: str | None = None,
+        key: str | None = None,
+        expected: str | None = None,
+        got: object = None,
+    ) -> None:
+        self.source = source
+        self.key = key
+        self.expected = expected
+        self.got = got
+        self.detail = message
+        super().__init__(self._render())
+
+    def _render(self) -> str:
+        where = ": ".join(part for part in (self.source, self.key) if part)
+        text = self.detail
+        if self.expected is not None:
+            text += f"; expected {self.expected}"
+        if self.got is not None:
+            text += f", got {_short_repr(self.got)}"
+        return f"{where}: {text}" if where else text
+
+    def located(self, *, source: str | None = None, key: str | None = None) -> SpecError:
+        """Return a copy with the source and/or key filled in where they were missing."""
+        err = SpecError(
+            self.detail,
+            source=self.source or source,
+            key=self.key or key,
+            expected=self.expected,
+            got=self.got,
+        )
+        return err
+
+
+def _short_repr(value: object, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."

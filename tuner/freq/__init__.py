@@ -1,0 +1,1 @@
+"""Frequency-domain numbers, numpy only: grids and vectorised responses of plant families."""

@@ -1,0 +1,428 @@
+"""Problems: named loops, each an uncertain SISO plant family with its specs, loaded from TOML.
+
+Every value is validated on the way in; a bad one raises :class:`~tuner.errors.SpecError` naming
+the file, the dotted key, what was expected and what was found. See ``problems/manipulator.toml``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tuner import settings
+from tuner.errors import SpecError
+from tuner.spec import expr as expr_mod
+from tuner.spec.design import TF, Design
+from tuner.spec.expr import Expression
+from tuner.spec.plant import Parameter, UncertainPlant, check_family
+from tuner.spec.specs import (
+    MAGNITUDE_KINDS,
+    Band,
+    EvaluateSettings,
+    HinfWeights,
+    MagnitudeSpec,
+    QFTSpecs,
+    TrackingSpec,
+    magnitude,
+)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A published or hand-made design stored in the problem file (e.g. the paper's)."""
+
+    name: str
+    controller: TF
+    prefilter: TF | None = None
+    description: str = ""
+
+    def design(self, loop: str) -> Design:
+        """This reference as a design record for ``loop``."""
+        return Design(self.controller, self.prefilter, method=f"reference:{self.name}", loop=loop)
+
+
+@dataclass(frozen=True)
+class Loop:
+    """One SISO loop: plant family, QFT specs, H∞ weights, evaluation settings, references."""
+
+    name: str
+    plant: UncertainPlant
+    qft: QFTSpecs = field(default_factory=QFTSpecs)
+    hinf: HinfWeights = field(default_factory=HinfWeights)
+    evaluate: EvaluateSettings = field(default_factory=EvaluateSettings)
+    references: Mapping[str, Reference] = field(default_factory=dict)
+
+    def reference(self, name: str) -> Reference:
+        """The reference design ``name``; a clear error lists the known names."""
+        try:
+            return self.references[name]
+        except KeyError:
+            raise SpecError(
+                f"loop {self.name!r} has no reference design {name!r}",
+                expected=f"one of {sorted(self.references)}",
+            ) from None
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A tuning problem: a name and one or more loops."""
+
+    name: str
+    loops: Mapping[str, Loop]
+    description: str = ""
+    source: str = "<api>"
+
+    def loop(self, name: str) -> Loop:
+        """The loop ``name``; a clear error lists the known names."""
+        try:
+            return self.loops[name]
+        except KeyError:
+            raise SpecError(
+                f"no loop {name!r}", source=self.source, expected=f"one of {sorted(self.loops)}"
+            ) from None
+
+
+def load(path: str | Path) -> Problem:
+    """Read and validate a problem file (TOML).
+
+    Raises
+    ------
+    SpecError
+        If the file cannot be read, is not TOML, or any value is invalid.
+    """
+    path = Path(path)
+    source = str(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise SpecError(f"cannot read problem file ({exc.strerror})", source=source) from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise SpecError("not UTF-8 text", source=source) from None
+    except ValueError as exc:  # TOMLDecodeError, or an integer too long to convert
+        raise SpecError(f"not valid TOML ({exc})", source=source) from None
+    return from_dict(data, source=source)
+
+
+def from_dict(data: Mapping[str, Any], *, source: str = "<api>") -> Problem:
+    """Validate a problem given as nested mappings (the parsed TOML)."""
+    top = _Table(data, source, "")
+    name = top.string("name", required=True)
+    description = top.string("description", default="")
+    loops_table = top.table("loops", required=True)
+    if not loops_table.keys():
+        raise SpecError("a problem needs at least one loop", source=source, key="loops")
+    loops = {key: _loop(key, loops_table.table(key, required=True)) for key in loops_table}
+    top.finish()
+    return Problem(name=name, loops=loops, description=description, source=source)
+
+
+class _Table:
+    """A view of one TOML table that knows its path and rejects keys nobody read."""
+
+    def __init__(self, data: object, source: str, path: str) -> None:
+        if not isinstance(data, Mapping):
+            raise SpecError(
+                "not a table", source=source, key=path or None, expected="a table", got=data
+            )
+        odd = next((k for k in data if not isinstance(k, str)), None)
+        if odd is not None:
+            raise SpecError("keys must be strings", source=source, key=path or None, got=odd)
+        self.data = data
+        self.source = source
+        self.path = path
+        self.read: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f"{self.path}.{name}" if self.path else name
+
+    def error(
+        self, name: str, message: str, expected: str | None = None, got: object = None
+    ) -> SpecError:
+        return SpecError(
+            message, source=self.source, key=self.key(name), expected=expected, got=got
+        )
+
+    def keys(self) -> list[str]:
+        return list(self.data.keys())
+
+    def __iter__(self):
+        return iter(self.data)
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def raw(self, name: str, required: bool = False) -> Any:
+        self.read.add(name)
+        if self.data.get(name) is None:  # absent, or None from a caller of from_dict
+            if required:
+                raise self.error(name, "missing key")
+            return None
+        return self.data[name]
+
+    def table(self, name: str, required: bool = False) -> _Table:
+        value = self.raw(name, required)
+        return _Table({} if value is None else value, self.source, self.key(name))
+
+    def string(self, name: str, required: bool = False, default: str = "") -> str:
+        value = self.raw(name, required)
+        if value is None:
+            return default
+        if not isinstance(value, str):
+            raise self.error(name, "wrong type", expected="a string", got=value)
+        return value
+
+    def number(
+        self,
+        name: str,
+        *,
+        required: bool = False,
+        default: float | None = None,
+        positive: bool = False,
+    ) -> float | None:
+        value = self.raw(name, required)
+        if value is None:
+            return default
+        return _number(value, self, name, positive=positive)
+
+    def integer(self, name: str, default: int, minimum: int = 0) -> int:
+        value = self.raw(name)
+        if value is None:
+            return default
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise self.error(name, "wrong value", expected=f"an integer >= {minimum}", got=value)
+        return value
+
+    def expression(
+        self, name: str, parameters: Iterable[str] = (), required: bool = False
+    ) -> Expression | None:
+        value = self.raw(name, required)
+        if value is None:
+            return None
+        return expr_mod.parse(value, parameters, source=self.source, key=self.key(name))
+
+    def finish(self) -> None:
+        unknown = [k for k in self.data if k not in self.read]
+        if unknown:
+            raise self.error(
+                unknown[0],
+                "unknown key",
+                expected=f"one of {sorted(self.read)}" if self.read else None,
+            )
+
+
+def _number(value: object, table: _Table, name: str, *, positive: bool = False) -> float:
+    """``value`` as a finite float (positive if asked); errors located at ``table.name``."""
+
+    def fail(message: str, expected: str) -> SpecError:
+        return table.error(name, message, expected, value)
+
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise fail("wrong type", "a number")
+    try:
+        number = float(value)
+    except OverflowError:  # an int too large for a float
+        number = math.inf
+    if not math.isfinite(number):
+        raise fail("non-finite number", "a finite number")
+    if positive and number <= 0:
+        raise fail("wrong value", "a number > 0")
+    return number
+
+
+def _loop(name: str, table: _Table) -> Loop:
+    parameters = _parameters(table)
+    names = [p.name for p in parameters]
+    expression = table.expression("plant", names, required=True)
+    unused = sorted(set(names) - expression.parameters)
+    if unused:
+        raise table.error(
+            "parameters",
+            f"parameter(s) {unused} not used by the plant",
+            expected=f"parameters of {expression.text!r}",
+        )
+    plant = UncertainPlant(expression, parameters, _nominal(table, parameters))
+    check_family(plant, source=table.source, key=table.key("plant"))
+    loop = Loop(
+        name=name,
+        plant=plant,
+        qft=_qft(table.table("qft")) if table.has("qft") else QFTSpecs(),
+        hinf=_hinf(table.table("hinf")) if table.has("hinf") else HinfWeights(),
+        evaluate=_evaluate(table.table("evaluate")),
+        references=_references(table.table("reference")),
+    )
+    table.finish()
+    return loop
+
+
+def _parameters(table: _Table) -> tuple[Parameter, ...]:
+    box = table.table("parameters")
+    result = []
+    for pname in box:
+        if not expr_mod.check_parameter_name(pname):
+            raise box.error(
+                pname,
+                "invalid parameter name",
+                expected="an identifier other than s, exp and Python keywords",
+                got=pname,
+            )
+        value = box.raw(pname)
+        if isinstance(value, list):
+            if len(value) != 2:
+                raise box.error(
+                    pname, "an interval has two ends", expected="[low, high] or a number", got=value
+                )
+            low, high = (_number(v, box, pname) for v in value)
+            if not low < high:
+                raise box.error(
+                    pname,
+                    "`low < high` must hold (a fixed value is a number)",
+                    expected="[low, high] with low < high",
+                    got=value,
+                )
+        else:
+            low = high = _number(value, box, pname)
+        result.append(Parameter(pname, low, high))
+    box.finish()
+    return tuple(result)
+
+
+def _nominal(table: _Table, parameters: tuple[Parameter, ...]) -> tuple[tuple[str, float], ...]:
+    given = table.table("nominal")
+    nominal = []
+    for p in parameters:
+        value = given.number(p.name)
+        if value is None:
+            value = 0.5 * (p.low + p.high)
+        elif not p.low <= value <= p.high:
+            raise given.error(
+                p.name,
+                "nominal value outside its interval",
+                expected=f"a number in [{p.low}, {p.high}]",
+                got=value,
+            )
+        nominal.append((p.name, value))
+    given.finish()
+    return tuple(nominal)
+
+
+def _band(table: _Table, default_high: float = math.inf) -> Band:
+    low = table.number("from", default=0.0)
+    high = table.number("up_to", default=default_high, positive=True)
+    if low < 0:
+        raise table.error("from", "wrong value", expected="a frequency >= 0", got=low)
+    if not low < high:
+        raise table.error("up_to", "`from < up_to` must hold", got={"from": low, "up_to": high})
+    return Band(low, high)
+
+
+def _fixed_expression(table: _Table, name: str, required: bool = False) -> Expression | None:
+    """A parameter-free, delay-free expression (a weight, bound or controller)."""
+    expression = table.expression(name, (), required)
+    if expression is not None and expression.has_delay:
+        raise table.error(name, "a dead time is not allowed here", got=expression.text)
+    return expression
+
+
+def _qft(table: _Table) -> QFTSpecs:
+    magnitudes = []
+    for kind in MAGNITUDE_KINDS:
+        if not table.has(kind):
+            continue
+        value = table.raw(kind)
+        if isinstance(value, Mapping):
+            sub = _Table(value, table.source, table.key(kind))
+            bound_value = sub.raw("bound", required=True)
+            band = _band(sub)
+        else:
+            sub, bound_value, band = None, value, Band()
+        spec_table = sub or table
+        bound_key = "bound" if sub else kind
+        if kind == "stability":
+            _number(bound_value, spec_table, bound_key, positive=True)
+        bound = expr_mod.parse(bound_value, (), source=table.source, key=spec_table.key(bound_key))
+        if bound.has_delay:
+            raise spec_table.error(bound_key, "a dead time is not allowed here", got=bound.text)
+        if sub:
+            sub.finish()
+        magnitudes.append(MagnitudeSpec(kind, bound, band))
+    tracking = None
+    if table.has("tracking"):
+        sub = table.table("tracking")
+        lower = _fixed_expression(sub, "lower", required=True)
+        upper = _fixed_expression(sub, "upper", required=True)
+        band = _band(sub)
+        sub.finish()
+        _check_tracking_band(sub, lower, upper, band)
+        tracking = TrackingSpec(lower, upper, band)
+    table.finish()
+    return QFTSpecs(tuple(magnitudes), tracking)
+
+
+def _check_tracking_band(table: _Table, lower: Expression, upper: Expression, band: Band) -> None:
+    """Reject a tracking band whose lower bound exceeds its upper bound somewhere in the band."""
+    w = np.logspace(-3, 3, 601)
+    w = w[band.mask(w)]
+    if w.size == 0:
+        return
+    over = magnitude(lower, w) > magnitude(upper, w) * (1 + 1e-9)
+    if np.any(over):
+        raise table.error(
+            "lower",
+            "the lower tracking bound exceeds the upper one",
+            got=f"at w = {w[np.argmax(over)]:.4g} rad/s",
+        )
+
+
+def _hinf(table: _Table) -> HinfWeights:
+    weights = {name: _fixed_expression(table, name) for name in ("WS", "WU", "WT")}
+    max_norm = table.number("max_norm", positive=True)
+    table.finish()
+    if not any(weights.values()):
+        raise SpecError(
+            "an [hinf] table needs at least one of WS, WU, WT", source=table.source, key=table.path
+        )
+    return HinfWeights(max_norm=max_norm, **weights)
+
+
+def _evaluate(table: _Table) -> EvaluateSettings:
+    horizon = table.number("horizon", default=settings.DEFAULT_HORIZON, positive=True)
+    samples = table.integer("samples", settings.EVALUATE_RANDOM_SAMPLES)
+    seed = table.integer("seed", settings.EVALUATE_SEED)
+    band = table.number("settling_band", default=settings.SETTLING_BAND, positive=True)
+    if band >= 1:
+        raise table.error("settling_band", "wrong value", expected="a fraction in (0, 1)", got=band)
+    table.finish()
+    return EvaluateSettings(horizon=horizon, samples=samples, seed=seed, settling_band=band)
+
+
+def _references(table: _Table) -> dict[str, Reference]:
+    references = {}
+    for rname in table:
+        sub = table.table(rname)
+        controller = _transfer(sub, "controller", required=True)
+        prefilter = _transfer(sub, "prefilter")
+        if prefilter is not None and not prefilter.proper:
+            raise sub.error("prefilter", "the prefilter is improper", got=prefilter.to_dict())
+        description = sub.string("description")
+        sub.finish()
+        references[rname] = Reference(rname, controller, prefilter, description)
+    table.finish()
+    return references
+
+
+def _transfer(table: _Table, name: str, required: bool = False) -> TF | None:
+    expression = _fixed_expression(table, name, required)
+    if expression is None:
+        return None
+    try:
+        return TF.from_expression(expression)
+    except SpecError as exc:
+        raise exc.located(source=table.source, key=table.key(name)) from None
