@@ -148,12 +148,14 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     reproduction = reproduce_mod.load(args.name)
     records = reproduce_mod.reproduce(reproduction)
-    if args.out is not None:
-        _write_reproduction(args.out, reproduction, records)
-    if args.json:
+    if args.json and args.out is None:
         sys.stdout.write(files.dumps(records))
         return EXIT_OK
-    print(_reproduction_text(reproduction, records))
+    certificates = reproduce_mod.certify_references(reproduction.problem)
+    text = _reproduction_text(reproduction, records, certificates)
+    if args.out is not None:
+        _write_reproduction(args.out, reproduction, records, certificates, text)
+    sys.stdout.write(files.dumps(records) if args.json else text + "\n")
     return EXIT_OK
 
 
@@ -268,7 +270,7 @@ def _cell(value: Any) -> str:
     return str(value)
 
 
-def _reproduction_text(reproduction, records: list[dict[str, Any]]) -> str:
+def _reproduction_text(reproduction, records: list[dict[str, Any]], certificates) -> str:
     blocks = []
     names = reproduction.problem.loops[next(iter(reproduction.problem.loops))].plant.names
     for table in reproduction.tables:
@@ -293,19 +295,24 @@ def _reproduction_text(reproduction, records: list[dict[str, Any]]) -> str:
             blocks.append("  * corrected transcription: " + "; ".join(flagged))
         if table.note:
             blocks.append(f"  note: {table.note}")
+    blocks.append(
+        "Certificates of the published designs against their loops' specs "
+        "(margins in dB, positive = met; hinf_norm is the mixed-sensitivity norm, reported):\n"
+        + _text_table(certificates)
+    )
     return "\n\n".join(blocks)
 
 
-def _write_reproduction(out: Path, reproduction, records: list[dict[str, Any]]) -> None:
-    text = _reproduction_text(reproduction, records)
+def _write_reproduction(out: Path, reproduction, records, certificates, text: str) -> None:
     command = f"tuner reproduce {Path(reproduction.source).stem} --out {out}"
     files.write_text(out / "reproduction.json", files.dumps(records))
+    files.write_text(out / "certificates.json", files.dumps(certificates))
     files.write_text(
         out / "README.md",
         f"# Reproduction of {Path(reproduction.source).name}\n\n"
         f"Regenerate with `{command}` (or `make demo`).\n\n```\n{text}\n```\n",
     )
-    print(f"tuner: wrote {out}/reproduction.json and {out}/README.md", file=sys.stderr)
+    print(f"tuner: wrote reproduction.json, certificates.json, README.md in {out}", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ from tuner.errors import SpecError
 from tuner.evaluate import score
 from tuner.spec import problem as problem_mod
 from tuner.spec.problem import Problem
+from tuner.verify import verify
 
 INDICES = ("ise", "iae", "itae")
 
@@ -237,3 +238,25 @@ def reproduce(reproduction: Reproduction) -> list[dict[str, Any]]:
                     record["flag"] = row.flag
                     records.append(record)
     return records
+
+
+def certify_references(problem: Problem) -> list[dict[str, Any]]:
+    """The independent certificate of every reference design of every loop, one row each.
+
+    Rows hold ``loop``, ``reference``, ``passed``, ``stable``, and per spec its margin (dB) or,
+    for the reported H∞ norm, its value.
+    """
+    rows = []
+    for loop in problem.loops.values():
+        for name, reference in loop.references.items():
+            certificate = verify(loop, reference.design(loop.name))
+            row: dict[str, Any] = {
+                "loop": loop.name,
+                "reference": name,
+                "passed": certificate.passed,
+                "stable": certificate.stability.passed,
+            }
+            for spec in certificate.specs:
+                row[spec.name] = spec.value if spec.passed is None else spec.margin_db
+            rows.append(row)
+    return rows
