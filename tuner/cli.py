@@ -19,6 +19,7 @@ from tuner.errors import SpecError, TunerError
 from tuner.spec import problem as problem_mod
 from tuner.spec.design import Design, load_design
 from tuner.spec.problem import Loop, Problem
+from tuner.spec.specs import ControllerStructure, Objective
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -68,6 +69,32 @@ def _parser() -> argparse.ArgumentParser:
         )
         sub.add_argument("--json", action="store_true", help="print JSON only")
         sub.set_defaults(run=run)
+
+    design = commands.add_parser("design", help="design a controller for a loop, certified")
+    design.add_argument("problem", help="problem file (TOML)")
+    design.add_argument("--loop", required=True, help="loop name")
+    design.add_argument("--method", default="qft", choices=["qft"], help="design method")
+    design.add_argument(
+        "--controller", help="controller structure: pid, pid-filter, lead-lag (default: pid)"
+    )
+    design.add_argument("--zeros", type=int, help="lead-lag: number of real zeros (default 1)")
+    design.add_argument("--poles", type=int, help="lead-lag: number of real poles (default 1)")
+    design.add_argument("--integrator", action="store_true", help="lead-lag: add an integrator")
+    design.add_argument("--filter", type=float, help="pid-filter: fixed derivative filter N")
+    design.add_argument("--prefilter", help="none, first-order or second-order")
+    design.add_argument(
+        "--objective", help="hf-gain (default), crossover, or 'hf-gain=1,crossover=0.1'"
+    )
+    design.add_argument("--frequencies", help="design frequencies, comma-separated (rad/s)")
+    design.add_argument(
+        "--limit", action="append", default=[], metavar="GAIN=LOW:HIGH", help="limit a named gain"
+    )
+    design.add_argument("--starts", type=int, default=None, help="multi-start points")
+    design.add_argument("--seed", type=int, default=None, help="seed of the starting points")
+    design.add_argument("--json", action="store_true", help="print the JSON record only")
+    design.add_argument("--out", type=Path, help="also write the record (JSON) here")
+    design.add_argument("--plot", type=Path, help="also draw the design's figures into this folder")
+    design.set_defaults(run=_design)
 
     reproduce = commands.add_parser("reproduce", help="recompute a paper's published tables")
     reproduce.add_argument("name", help="reproduction name (e.g. paper) or file")
@@ -141,6 +168,117 @@ def _evaluate(args: argparse.Namespace) -> int:
     print(f"{summary['count']} random plants (seed {summary['seed']}):")
     print(_text_table([{"": k, **summary[k]} for k in ("worst", "mean")]))
     return EXIT_OK
+
+
+def _design(args: argparse.Namespace) -> int:
+    from tuner import settings
+    from tuner.designers import qft
+
+    problem = problem_mod.load(args.problem)
+    loop = problem.loop(args.loop)
+    kwargs: dict[str, Any] = {
+        "controller": _structure_option(args),
+        "prefilter": args.prefilter,
+        "objective": Objective.parse(args.objective) if args.objective else None,
+        "frequencies": _float_list(args.frequencies, "--frequencies"),
+        "limits": dict(_limit_option(text) for text in args.limit),
+        "starts": settings.QFT_STARTS if args.starts is None else args.starts,
+        "seed": settings.QFT_SEED if args.seed is None else args.seed,
+    }
+    record = qft.design(loop, **kwargs)
+    document = {"problem": problem.name, **record.to_dict()}
+    if args.out is not None:
+        files.write_text(args.out, files.dumps(document))
+        print(f"tuner: wrote {args.out}", file=sys.stderr)
+    if args.plot is not None:
+        _plot_design(loop, record, args.plot)
+    if args.json:
+        sys.stdout.write(files.dumps(document))
+    else:
+        _print_design(loop, record)
+    return EXIT_OK if record.status == "certified" else EXIT_FAILED
+
+
+def _structure_option(args: argparse.Namespace):
+    lead_lag_only = {"--zeros": args.zeros, "--poles": args.poles}
+    if args.controller is None:
+        if any(v is not None for v in lead_lag_only.values()) or args.integrator or args.filter:
+            raise SpecError("structure options need --controller", expected="--controller NAME")
+        return None
+    return ControllerStructure(
+        args.controller,
+        zeros=1 if args.zeros is None else args.zeros,
+        poles=1 if args.poles is None else args.poles,
+        integrator=args.integrator,
+        filter=args.filter,
+    )
+
+
+def _float_list(text: str | None, option: str) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    try:
+        values = tuple(float(part) for part in text.split(","))
+    except ValueError:
+        raise SpecError(f"{option}: not a comma-separated list of numbers", got=text) from None
+    if not values or any(not (math.isfinite(v) and v > 0) for v in values):
+        raise SpecError(f"{option}: frequencies must be positive and finite", got=text)
+    return values
+
+
+def _limit_option(text: str) -> tuple[str, tuple[float, float]]:
+    name, _, bounds = text.partition("=")
+    low, _, high = bounds.partition(":")
+    try:
+        return name.strip(), (float(low), float(high))
+    except ValueError:
+        raise SpecError("--limit", expected="GAIN=LOW:HIGH, e.g. kd=0.1:3", got=text) from None
+
+
+def _print_design(loop: Loop, record: Design) -> None:
+    info = record.info
+    print(
+        f"{loop.name}: qft {info['structure']} + {info['prefilter_structure']} prefilter, "
+        f"objective {info['objective']}: {record.status.upper()} "
+        f"after {info['iterations']} round(s), {info['timings']['total']:.2f} s"
+    )
+    print("  gains: " + ", ".join(f"{k} = {v:.5g}" for k, v in info["gains"].items()))
+    print(f"  high-frequency gain: {info['hf_gain']:.5g}")
+    print(f"  C(s) = {_tf_text(record.controller)}")
+    if record.prefilter is not None:
+        print(f"  F(s) = {_tf_text(record.prefilter)}")
+    rows = [
+        {
+            "spec": spec["name"],
+            "": {True: "ok", False: "FAIL", None: "info"}[spec["passed"]],
+            "margin dB": spec["margin_db"],
+            "w rad/s": spec["frequency"],
+        }
+        for spec in info["certificate"]["specs"]
+    ]
+    print(_text_table(rows))
+    for item in info.get("diagnosis", []):
+        print(f"  diagnosis: {item}")
+
+
+def _tf_text(tf) -> str:
+    def poly_text(coefficients) -> str:
+        n = len(coefficients) - 1
+        terms = [
+            f"{c:.5g}" + (f" s^{n - k}" if n - k > 1 else " s" if n - k == 1 else "")
+            for k, c in enumerate(coefficients)
+            if c != 0
+        ]
+        return " + ".join(terms) or "0"
+
+    return f"({poly_text(tf.num)}) / ({poly_text(tf.den)})"
+
+
+def _plot_design(loop: Loop, record: Design, folder: Path) -> None:
+    from tuner import plot
+
+    written = plot.design_figures(loop, record, folder)
+    print(f"tuner: wrote {len(written)} figure(s) into {folder}", file=sys.stderr)
 
 
 def _reproduce(args: argparse.Namespace) -> int:

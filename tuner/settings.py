@@ -41,6 +41,8 @@ VERIFY_SEED = 20260917
 VERIFY_REFINE_PEAKS = 12
 #: Golden-section iterations per refined peak (each shrinks the bracket by 0.618).
 VERIFY_REFINE_ITERATIONS = 40
+#: Local worst points that miss a spec, reported per spec (where a designer should look).
+VERIFY_REPORT_VIOLATIONS = 8
 #: A closed-loop pole counts as stable when Re(p) < -STABILITY_RTOL * max(1, |p|).
 STABILITY_RTOL = 1e-9
 #: Margin (dB) a spec may miss by and still pass: numerical noise, not engineering slack.
@@ -65,3 +67,70 @@ DEFAULT_HORIZON = 10.0
 EVALUATE_RANDOM_SAMPLES = 200
 #: Seed of the evaluation draw.
 EVALUATE_SEED = 7
+
+# --- QFT designer ----------------------------------------------------------------------------
+#: Design frequencies span this many decades below and above the reference frequency (the
+#: highest finite spec band edge), at QFT_POINTS_PER_DECADE.
+QFT_DECADES_BELOW = 2.0
+QFT_DECADES_ABOVE = 0.5
+QFT_POINTS_PER_DECADE = 8
+#: Frequencies the exchange may add, relative to the reference frequency (below this, the
+#: design constraints differ from their DC limits only at rounding level).
+QFT_EXCHANGE_RANGE = (1e-6, 1e3)
+#: Template samples: nominal, corners and this many points along every edge of the box (where a
+#: template's boundary lies); the exchange adds interior plants where the certificate finds them.
+QFT_TEMPLATE_EDGE_POINTS = 4
+#: Every design constraint is tightened by this margin (dB), so that the certificate, which
+#: checks between design frequencies and on fresh plants, is not failed by interpolation alone.
+QFT_MARGIN_DB = 0.02
+#: Seeded multi-start: number of initial points and the seed of their draw.
+QFT_STARTS = 6
+QFT_SEED = 11
+#: Log-normal spread of the initial points around the loop-shaping guess.
+QFT_START_SPREAD = 1.0
+#: Certificate-driven exchange rounds (solve, certify, add the violations) at most.
+QFT_EXCHANGE_ROUNDS = 12
+#: Box on every controller/prefilter coefficient variable (they are optimised as logarithms).
+QFT_VALUE_RANGE = (1e-6, 1e6)
+#: Damping range of a second-order prefilter.
+QFT_DAMPING_RANGE = (0.3, 5.0)
+#: IPOPT options for every QFT solve.
+QFT_IPOPT = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "ipopt.max_iter": 300,
+    "ipopt.max_cpu_time": 2.0,
+    "ipopt.tol": 1e-8,
+    "ipopt.acceptable_tol": 1e-6,
+    "print_time": False,
+}
+
+# --- QFT templates and bounds (tuner.freq.templates, tuner.freq.bounds) -----------------------
+#: Template samples: a box grid with this many points per uncertain axis (fills the template).
+TEMPLATE_GRID_POINTS = 7
+#: Template samples: points along every edge of the box (where a template's boundary lies).
+TEMPLATE_EDGE_POINTS = 21
+#: Phase step (degrees) of the bound grid on [-360, 0], both ends included.
+BOUND_PHASE_STEP_DEG = 1.0
+#: Tracking bounds: the nominal-loop magnitudes scanned (dB), lowest, highest and step. A scan
+#: point forbidden at the lowest (highest) magnitude is taken as forbidden below (above) it.
+BOUND_SCAN_MIN_DB = -60.0
+BOUND_SCAN_MAX_DB = 100.0
+BOUND_SCAN_STEP_DB = 0.5
+#: Bisections refining each edge of a scanned forbidden set (each halves the bracket in dB).
+BOUND_BISECTIONS = 40
+#: Largest (template points x phases x magnitudes) block evaluated at once in a scan (memory).
+BOUND_SCAN_BLOCK = 2_000_000
+
+# --- Plots (tuner.plot) ----------------------------------------------------------------------
+#: Resolution of every written PNG (dots per inch) and the figure size (inches).
+PLOT_DPI = 110
+PLOT_SIZE = (8.0, 5.5)
+#: Frequencies of the validation curves, spanning decades around the family's crossovers.
+PLOT_FREQ_POINTS = 600
+PLOT_DECADES_AROUND_CROSSOVER = 2.0
+#: Random plants drawn for the validation curves (besides nominal, corners and edges), and seed.
+PLOT_RANDOM_SAMPLES = 40
+PLOT_SEED = 5
+#: Time points of the plotted step responses.
+PLOT_STEP_POINTS = 401

@@ -10,9 +10,11 @@ every sample (dead times by a Padé approximant), never by margins.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -24,13 +26,14 @@ from tuner.freq.loops import characteristic, rational_plant
 from tuner.freq.response import LoopResponse
 from tuner.spec import poly
 from tuner.spec.design import Design
-from tuner.spec.expr import Rational
+from tuner.spec.expr import Expression, Rational
 from tuner.spec.plant import Samples
 from tuner.spec.problem import Loop
-from tuner.spec.specs import MAGNITUDE_KINDS, Band, magnitude
+from tuner.spec.specs import MAGNITUDE_KINDS, Band
 
-#: Chunk of plant samples evaluated at once on the dense grid (bounds memory).
-_SAMPLE_CHUNK = 128
+#: Chunk of plant samples evaluated at once on the dense grid. Bounds memory, and keeps each
+#: (chunk x frequencies) complex array near 2 MB, in cache: faster than larger chunks.
+_SAMPLE_CHUNK = 32
 #: Coarse grid used only to locate the crossovers that place the dense grid.
 _COARSE = (1e-5, 1e6, 551)
 
@@ -41,6 +44,8 @@ class SpecResult:
 
     ``margin_db`` is ``20 log10(limit/value)`` for an upper bound and ``20 log10(value/limit)``
     for a lower bound: positive means met. ``passed`` is None for a quantity only reported.
+    ``violations`` lists every local worst point that misses the spec (worst first, at most
+    ``settings.VERIFY_REPORT_VIOLATIONS``), each with ``frequency``, ``margin_db``, ``parameters``.
     """
 
     name: str
@@ -51,6 +56,7 @@ class SpecResult:
     parameters: dict[str, float] | None
     value: float | None
     limit: float | None
+    violations: tuple[dict[str, Any], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -85,6 +91,64 @@ class Certificate:
         return json_safe(asdict(self))
 
 
+class _Closed:
+    """The closed loops of a batch of plants on frequencies ``w``, each computed at most once.
+
+    Every check reads its magnitudes from here, so one evaluation of a batch serves all of them:
+    ``|T|`` is shared by the stability spec and the H∞ norm, ``|F T|`` by both tracking bounds.
+    ``S`` and ``T`` follow :class:`LoopResponse`'s arithmetic, with ``L`` and ``1 + L`` formed
+    once instead of in each property.
+    """
+
+    def __init__(self, w: np.ndarray, P: np.ndarray, C: np.ndarray, F: np.ndarray) -> None:
+        self.w, self.P, self.C, self.F = w, P, C, F
+        self._magnitudes: dict[str, np.ndarray] = {}
+
+    @classmethod
+    def of(cls, plant: Rational, design: Design, w: np.ndarray) -> _Closed:
+        """The loops of a plant batch under ``design``."""
+        response = LoopResponse.of(plant, design.controller, design.prefilter, w)
+        return cls(w, response.P, response.C, response.F)
+
+    def at(self, columns: slice) -> _Closed:
+        """The same loops at a slice of the frequencies (the open loop is not re-evaluated)."""
+        return _Closed(self.w[columns], self.P[:, columns], self.C[:, columns], self.F[:, columns])
+
+    @cached_property
+    def L(self) -> np.ndarray:
+        return self.P * self.C
+
+    @cached_property
+    def _one_plus_L(self) -> np.ndarray:
+        return 1.0 + self.L
+
+    @cached_property
+    def S(self) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return 1.0 / self._one_plus_L
+
+    @cached_property
+    def T(self) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return self.L / self._one_plus_L
+
+    def magnitude(self, function: str) -> np.ndarray:
+        """``|function(jw)|``, shape ``(N, W)``, for a name of :data:`_FUNCTIONS`."""
+        if function not in self._magnitudes:
+            self._magnitudes[function] = np.abs(_FUNCTIONS[function](self))
+        return self._magnitudes[function]
+
+
+#: The closed-loop functions the checks bound, by name (L = P C, S = 1/(1 + L), T = L/(1 + L)).
+_FUNCTIONS: dict[str, Callable[[_Closed], np.ndarray]] = {
+    "T": lambda c: c.T,
+    "S": lambda c: c.S,
+    "P S": lambda c: c.P * c.S,
+    "C S": lambda c: c.C * c.S,
+    "F T": lambda c: c.F * c.T,
+}
+
+
 @dataclass(frozen=True)
 class _Check:
     """One inequality ``value <= limit`` (or ``>=`` when ``lower``) over a band."""
@@ -92,20 +156,36 @@ class _Check:
     name: str
     description: str
     band: Band
-    parts: Callable[[LoopResponse, np.ndarray], tuple[np.ndarray, np.ndarray]]
+    #: The bounded magnitude of a batch, shape ``(N, W)``.
+    value: Callable[[_Closed], np.ndarray]
+    #: The allowed magnitude at each frequency, shape ``(W,)``.
+    limit: Callable[[np.ndarray], np.ndarray]
     lower: bool = False
     decides: bool = True
     #: Why the value is unbounded as w -> inf (an improper weighted function), if it is.
     unbounded: str | None = None
 
-    def margin(self, response: LoopResponse, w: np.ndarray) -> np.ndarray:
-        """Margin in dB, shape ``(N, W)``; +inf outside the band, -inf where undefined."""
-        value, limit = self.parts(response, w)
+    def margin(self, value: np.ndarray, limit: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Margin in dB of ``value`` (``(..., W)``); +inf outside the band, -inf where undefined."""
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = value / limit if self.lower else limit / value
             margin = 20.0 * np.log10(np.abs(ratio))
         margin = np.where(np.isnan(margin), -np.inf, margin)
-        return np.where(self.band.mask(w)[None, :], margin, np.inf)
+        return np.where(self.band.mask(w), margin, np.inf)
+
+    def worst(self, value: np.ndarray) -> np.ndarray:
+        """The worst of ``value`` over its first axis: the largest under an upper bound, the
+        smallest over a lower one. NaN propagates, as an undefined sample is the worst.
+
+        At each frequency the margin is a monotone function of the value (a correctly rounded
+        division by the limit, then ``log10``), so the margin of the worst value is the least
+        margin over the samples, for one logarithm per frequency instead of one per sample.
+        """
+        return value.min(axis=0) if self.lower else value.max(axis=0)
+
+    def envelope(self, closed: _Closed) -> np.ndarray:
+        """The least margin over the batch at each frequency, shape ``(W,)``."""
+        return self.margin(self.worst(self.value(closed)), self.limit(closed.w), closed.w)
 
 
 def verify(
@@ -140,7 +220,17 @@ def verify(
     stability = _stability(plant, design, samples)
     w = _grid(plant, design, loop, points)
     checks = _checks(loop, design, plant)
-    specs = tuple(_worst(check, plant, design, samples, w) for check in checks)
+    bounded = [check for check in checks if not check.unbounded]
+    envelopes = _envelopes(bounded, plant, design, w)
+    minima = dict(
+        zip([c.name for c in bounded], _refine(bounded, envelopes, plant, design, w), strict=True)
+    )
+    specs = tuple(
+        _unbounded(check)
+        if check.unbounded
+        else _worst(check, minima[check.name], plant, design, samples)
+        for check in checks
+    )
     passed = stability.passed and all(s.passed for s in specs if s.passed is not None)
     grid_info = {"points": int(w.size), "low": float(w[0]), "high": float(w[-1])}
     sample_info = {
@@ -207,19 +297,19 @@ def _grid(plant: Rational, design: Design, loop: Loop, points: int) -> np.ndarra
 def _checks(loop: Loop, design: Design, plant: Rational) -> list[_Check]:
     checks = []
     closed_loop = {
-        "stability": lambda r: r.T,
-        "sensitivity": lambda r: r.S,
-        "input_disturbance": lambda r: r.P * r.S,
-        "control_effort": lambda r: r.C * r.S,
+        "stability": "T",
+        "sensitivity": "S",
+        "input_disturbance": "P S",
+        "control_effort": "C S",
     }
     for spec in loop.qft.magnitudes:
-        function = closed_loop[spec.kind]
         checks.append(
             _Check(
                 spec.kind,
                 f"{MAGNITUDE_KINDS[spec.kind]} <= |{spec.bound.text}|",
                 spec.band,
-                lambda r, w, f=function, s=spec: (np.abs(f(r)), s.limit(w)[None, :]),
+                lambda c, f=closed_loop[spec.kind]: c.magnitude(f),
+                _fixed(spec.bound),
             )
         )
     tracking = loop.qft.tracking
@@ -229,7 +319,8 @@ def _checks(loop: Loop, design: Design, plant: Rational) -> list[_Check]:
                 "tracking_upper",
                 f"|F L/(1+L)| <= |{tracking.upper.text}|",
                 tracking.band,
-                lambda r, w: (np.abs(r.F * r.T), magnitude(tracking.upper, w)[None, :]),
+                lambda c: c.magnitude("F T"),
+                _fixed(tracking.upper),
             )
         )
         checks.append(
@@ -237,27 +328,46 @@ def _checks(loop: Loop, design: Design, plant: Rational) -> list[_Check]:
                 "tracking_lower",
                 f"|F L/(1+L)| >= |{tracking.lower.text}|",
                 tracking.band,
-                lambda r, w: (np.abs(r.F * r.T), magnitude(tracking.lower, w)[None, :]),
+                lambda c: c.magnitude("F T"),
+                _fixed(tracking.lower),
                 lower=True,
             )
         )
     weights = loop.hinf
     if any((weights.WS, weights.WU, weights.WT)):
         bound = weights.max_norm
+        weighted = tuple(
+            (_fixed(weight), function)
+            for weight, function in ((weights.WS, "S"), (weights.WU, "C S"), (weights.WT, "T"))
+            if weight is not None
+        )
         checks.append(
             _Check(
                 "hinf_norm",
                 "||[W_S S; W_U C S; W_T T]||_inf" + (f" <= {bound}" if bound else " (reported)"),
                 Band(),
-                lambda r, w: (
-                    _mixed_sensitivity(r, w, weights),
-                    np.full((1, w.size), bound or 1.0),
-                ),
+                lambda c: _mixed_sensitivity(c, weighted),
+                lambda w: np.full(w.size, bound or 1.0),
                 decides=bound is not None,
                 unbounded=_improper_terms(weights, design, plant),
             )
         )
     return checks
+
+
+def _fixed(expression: Expression) -> Callable[[np.ndarray], np.ndarray]:
+    """``w -> |G(jw)|`` of a parameter-free expression, parsed once rather than per call.
+
+    The same arithmetic as :func:`tuner.spec.specs.magnitude` (which parses on every call).
+    """
+    value = expression.evaluate()
+
+    def of(w: np.ndarray) -> np.ndarray:
+        jw = 1j * w
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.abs(poly.polyval(value.num, jw)[0] / poly.polyval(value.den, jw)[0])
+
+    return of
 
 
 def _excess(num: np.ndarray, den: np.ndarray) -> int:
@@ -288,49 +398,181 @@ def _improper_terms(weights, design: Design, plant: Rational) -> str | None:
     return f"{', '.join(growing)} improper: the norm is infinite" if growing else None
 
 
-def _mixed_sensitivity(response: LoopResponse, w: np.ndarray, weights) -> np.ndarray:
-    total = np.zeros((*response.P.shape[0:1], w.size))
-    for weight, function in (
-        (weights.WS, response.S),
-        (weights.WU, response.C * response.S),
-        (weights.WT, response.T),
-    ):
-        if weight is not None:
-            total = total + (magnitude(weight, w)[None, :] * np.abs(function)) ** 2
+def _mixed_sensitivity(
+    closed: _Closed, weighted: tuple[tuple[Callable[[np.ndarray], np.ndarray], str], ...]
+) -> np.ndarray:
+    """``sqrt(sum |W|^2 |function|^2)`` over the (weight, closed-loop function) pairs."""
+    total = 0.0
+    for weight, function in weighted:
+        total = total + (weight(closed.w) * closed.magnitude(function)) ** 2
     return np.sqrt(total)
 
 
-def _worst(
-    check: _Check, plant: Rational, design: Design, samples: Samples, w: np.ndarray
-) -> SpecResult:
-    if check.unbounded:
-        if not check.decides:
-            return SpecResult(
-                check.name,
-                f"{check.description}: {check.unbounded}",
-                None,
-                math.nan,
-                math.inf,
-                None,
-                math.inf,
-                None,
-            )
-        return SpecResult(
-            check.name,
-            f"{check.description}: {check.unbounded}",
-            False,
-            -math.inf,
-            math.inf,
-            None,
-            math.inf,
-            None,
+def _envelopes(
+    checks: list[_Check], plant: Rational, design: Design, w: np.ndarray
+) -> list[np.ndarray]:
+    """Per check, the least margin over all samples at each grid frequency.
+
+    Samples are taken in chunks (bounding memory), each evaluated once for all checks; a chunk
+    leaves only its worst value per check and frequency, and margins are taken of the overall
+    worst (see :meth:`_Check.worst`).
+    """
+    rows = plant.rows
+    worst: list[list[np.ndarray]] = [[] for _ in checks]
+    for start in range(0, rows, _SAMPLE_CHUNK):
+        closed = _Closed.of(_take(plant, slice(start, start + _SAMPLE_CHUNK), rows), design, w)
+        for check, chunks in zip(checks, worst, strict=True):
+            chunks.append(check.worst(check.value(closed)))
+    return [
+        check.margin(check.worst(np.array(chunks)), check.limit(w), w)
+        for check, chunks in zip(checks, worst, strict=True)
+    ]
+
+
+def _take(plant: Rational, index: slice, rows: int) -> Rational:
+    def part(a: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(a, (rows, *a.shape[1:]))[index]
+
+    return Rational(part(plant.num), part(plant.den), part(np.atleast_1d(plant.delay)))
+
+
+def _candidates(envelope: np.ndarray) -> np.ndarray:
+    """Grid indices of the envelope's lowest local minima (the ends count when finite)."""
+    if not np.any(np.isfinite(envelope)):
+        return np.zeros(0, dtype=int)  # nothing to refine: the grid minimum stands
+    interior = (
+        np.flatnonzero((envelope[1:-1] <= envelope[:-2]) & (envelope[1:-1] <= envelope[2:])) + 1
+    )
+    ends = [i for i in (0, envelope.size - 1) if np.isfinite(envelope[i])]
+    candidates = np.concatenate([interior, ends]).astype(int)
+    return candidates[np.argsort(envelope[candidates])][: settings.VERIFY_REFINE_PEAKS]
+
+
+def _refine(
+    checks: list[_Check],
+    envelopes: list[np.ndarray],
+    plant: Rational,
+    design: Design,
+    w: np.ndarray,
+) -> list[tuple[float, float]]:
+    """Per check, the (frequency, margin) of its envelope's minimum, refined between grid points
+    by golden-section search around its lowest local minima.
+
+    The brackets of all checks are searched side by side (each check's as one slice of the
+    probes), so each step evaluates the plants once for all checks; every probe still takes the
+    minimum over all samples.
+    """
+    candidates = [_candidates(envelope) for envelope in envelopes]
+    spans = [
+        slice(start, stop)
+        for start, stop in itertools.pairwise(np.cumsum([0] + [c.size for c in candidates]))
+    ]
+    found = np.concatenate([np.zeros(0, dtype=int), *candidates])
+    if found.size == 0:
+        return [_grid_minimum(envelope, w) for envelope in envelopes]
+
+    def envelope_at(log_w: np.ndarray) -> np.ndarray:
+        closed = _Closed.of(plant, design, np.exp(log_w))
+        return np.concatenate(
+            [check.envelope(closed.at(span)) for check, span in zip(checks, spans, strict=True)]
         )
-    envelope = np.full(w.size, np.inf)
-    for start in range(0, len(samples), _SAMPLE_CHUNK):
-        part = _take(plant, slice(start, start + _SAMPLE_CHUNK), len(samples))
-        margin = check.margin(LoopResponse.of(part, design.controller, design.prefilter, w), w)
-        envelope = np.minimum(envelope, margin.min(axis=0))
-    frequency, margin = _refine(check, plant, design, w, envelope)
+
+    lo = np.log(w[np.maximum(found - 1, 0)])
+    hi = np.log(w[np.minimum(found + 1, w.size - 1)])
+    x1, x2, f1, f2 = _golden_section(envelope_at, lo, hi)
+    minima = []
+    for envelope, c, span in zip(envelopes, candidates, spans, strict=True):
+        if c.size == 0:
+            minima.append([_grid_minimum(envelope, w)])
+            continue
+        # Per candidate, the least of its grid point and its two final golden-section probes.
+        logs = np.stack([np.log(w[c]), x1[span], x2[span]])
+        values = np.stack([envelope[c], f1[span], f2[span]])
+        pick = np.argmin(values, axis=0)
+        columns = np.arange(c.size)
+        found_minima = zip(np.exp(logs[pick, columns]), values[pick, columns], strict=True)
+        minima.append(sorted(((float(f), float(m)) for f, m in found_minima), key=lambda p: p[1]))
+    return minima
+
+
+def _grid_minimum(envelope: np.ndarray, w: np.ndarray) -> tuple[float, float]:
+    index = int(np.argmin(envelope))
+    return float(w[index]), float(envelope[index])
+
+
+def _golden_section(
+    f: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Minimise ``f`` on every bracket ``[lo, hi]`` at once (``f`` is vectorised over them).
+
+    Returns the final inner points ``x1, x2`` of each bracket and ``f`` there.
+    """
+    ratio = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = lo.copy(), hi.copy()
+    x1, x2 = b - ratio * (b - a), a + ratio * (b - a)
+    f1, f2 = f(x1), f(x2)
+    for _ in range(settings.VERIFY_REFINE_ITERATIONS):
+        left = f1 <= f2
+        b = np.where(left, x2, b)
+        a = np.where(left, a, x1)
+        probe = np.where(left, b - ratio * (b - a), a + ratio * (b - a))
+        f_probe = f(probe)
+        x1, x2, f1, f2 = (
+            np.where(left, probe, x2),
+            np.where(left, x1, probe),
+            np.where(left, f_probe, f2),
+            np.where(left, f1, f_probe),
+        )
+    return x1, x2, f1, f2
+
+
+def _unbounded(check: _Check) -> SpecResult:
+    """The result of a check whose value is infinite: failed if it decides, else reported."""
+    return SpecResult(
+        check.name,
+        f"{check.description}: {check.unbounded}",
+        False if check.decides else None,
+        -math.inf if check.decides else math.nan,
+        math.inf,
+        None,
+        math.inf,
+        None,
+    )
+
+
+def _violations(
+    check: _Check, minima: list[tuple[float, float]], plant: Rational, design: Design,
+    samples: Samples,
+) -> tuple[dict[str, Any], ...]:  # fmt: skip
+    """Every refined local minimum that misses the spec (worst first), with its worst sample:
+    where a designer should look, not only at the single worst point."""
+    failing = [(f, m) for f, m in minima if m < -settings.SPEC_TOL_DB and math.isfinite(f)]
+    if not check.decides or not failing:
+        return ()
+    failing = failing[: settings.VERIFY_REPORT_VIOLATIONS]
+    at = np.array([f for f, _ in failing])
+    margins = check.margin(check.value(_Closed.of(plant, design, at)), check.limit(at), at)
+    worst = np.argmin(margins, axis=0)
+    return tuple(
+        {
+            "frequency": float(f),
+            "margin_db": float(margins[worst[k], k]),
+            "parameters": samples.point(int(worst[k])),
+        }
+        for k, f in enumerate(at)
+    )
+
+
+def _worst(
+    check: _Check,
+    minima: list[tuple[float, float]],
+    plant: Rational,
+    design: Design,
+    samples: Samples,
+) -> SpecResult:
+    """The result of a check whose envelope is least, ``margin``, at ``frequency``: there, the
+    worst sample, its value and its margin; and the other points where it fails."""
+    frequency, margin = minima[0]
     if not math.isfinite(margin) and margin > 0:
         return SpecResult(
             check.name,
@@ -342,13 +584,12 @@ def _worst(
             None,
             None,
         )
-    response = LoopResponse.of(plant, design.controller, design.prefilter, np.array([frequency]))
-    margins = check.margin(response, np.array([frequency]))[:, 0]
+    at = np.array([frequency])
+    values = check.value(_Closed.of(plant, design, at))
+    limit = check.limit(at)
+    margins = check.margin(values, limit, at)[:, 0]
     worst = int(np.argmin(margins))
-    value, limit = (
-        np.broadcast_to(a, (*margins.shape[:1], 1))[worst, 0]
-        for a in check.parts(response, np.array([frequency]))
-    )
+    value = float(values[worst, 0])
     if not check.decides:
         # Reported only: the value itself (the norm) is the result, there is no limit.
         return SpecResult(
@@ -358,7 +599,7 @@ def _worst(
             math.nan,
             float(frequency),
             samples.point(worst),
-            float(value),
+            value,
             None,
         )
     return SpecResult(
@@ -368,59 +609,10 @@ def _worst(
         float(margins[worst]),
         float(frequency),
         samples.point(worst),
-        float(value),
-        float(limit),
+        value,
+        float(limit[0]),
+        _violations(check, minima, plant, design, samples),
     )
-
-
-def _take(plant: Rational, index: slice, rows: int) -> Rational:
-    def part(a: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(a, (rows, *a.shape[1:]))[index]
-
-    return Rational(part(plant.num), part(plant.den), part(np.atleast_1d(plant.delay)))
-
-
-def _refine(
-    check: _Check, plant: Rational, design: Design, w: np.ndarray, envelope: np.ndarray
-) -> tuple[float, float]:
-    """Golden-section search of the envelope's lowest local minima between grid points."""
-    if not np.any(np.isfinite(envelope)):
-        index = int(np.argmin(envelope))
-        return float(w[index]), float(envelope[index])
-    interior = (
-        np.flatnonzero((envelope[1:-1] <= envelope[:-2]) & (envelope[1:-1] <= envelope[2:])) + 1
-    )
-    ends = [i for i in (0, w.size - 1) if np.isfinite(envelope[i])]
-    candidates = np.concatenate([interior, ends]).astype(int)
-    candidates = candidates[np.argsort(envelope[candidates])][: settings.VERIFY_REFINE_PEAKS]
-    lo = np.log(w[np.maximum(candidates - 1, 0)])
-    hi = np.log(w[np.minimum(candidates + 1, w.size - 1)])
-
-    def envelope_at(log_w: np.ndarray) -> np.ndarray:
-        freq = np.exp(log_w)
-        response = LoopResponse.of(plant, design.controller, design.prefilter, freq)
-        return check.margin(response, freq).min(axis=0)
-
-    ratio = (math.sqrt(5.0) - 1.0) / 2.0
-    a, b = lo.copy(), hi.copy()
-    x1, x2 = b - ratio * (b - a), a + ratio * (b - a)
-    f1, f2 = envelope_at(x1), envelope_at(x2)
-    for _ in range(settings.VERIFY_REFINE_ITERATIONS):
-        left = f1 <= f2
-        b = np.where(left, x2, b)
-        a = np.where(left, a, x1)
-        probe = np.where(left, b - ratio * (b - a), a + ratio * (b - a))
-        f_probe = envelope_at(probe)
-        x1, x2, f1, f2 = (
-            np.where(left, probe, x2),
-            np.where(left, x1, probe),
-            np.where(left, f_probe, f2),
-            np.where(left, f1, f_probe),
-        )
-    best_log = np.concatenate([np.log(w[candidates]), x1, x2])
-    best_val = np.concatenate([envelope[candidates], f1, f2])
-    index = int(np.argmin(best_val))
-    return float(np.exp(best_log[index])), float(best_val[index])
 
 
 __all__ = ["Certificate", "SpecResult", "StabilityResult", "verify"]

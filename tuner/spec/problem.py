@@ -23,10 +23,14 @@ from tuner.spec.expr import Expression
 from tuner.spec.plant import Parameter, UncertainPlant, check_family
 from tuner.spec.specs import (
     MAGNITUDE_KINDS,
+    PREFILTER_STRUCTURES,
     Band,
+    ControllerStructure,
     EvaluateSettings,
     HinfWeights,
     MagnitudeSpec,
+    Objective,
+    QFTOptions,
     QFTSpecs,
     TrackingSpec,
     magnitude,
@@ -362,8 +366,59 @@ def _qft(table: _Table) -> QFTSpecs:
         sub.finish()
         _check_tracking_band(sub, lower, upper, band)
         tracking = TrackingSpec(lower, upper, band)
+    options = _qft_options(table)
     table.finish()
-    return QFTSpecs(tuple(magnitudes), tracking)
+    return QFTSpecs(tuple(magnitudes), tracking, options)
+
+
+def _qft_options(table: _Table) -> QFTOptions:
+    """``frequencies``, ``controller``, ``prefilter`` and ``objective`` of a ``[qft]`` table."""
+    frequencies = None
+    raw = table.raw("frequencies")
+    if raw is not None:
+        if not isinstance(raw, list) or not raw:
+            raise table.error("frequencies", "wrong type", "a non-empty list of numbers", raw)
+        frequencies = tuple(sorted({_number(v, table, "frequencies", positive=True) for v in raw}))
+    controller = None
+    raw = table.raw("controller")
+    if raw is not None:
+        controller = _located(table, "controller", lambda: controller_structure(raw))
+    prefilter = table.string("prefilter", default="") or None
+    if prefilter is not None and prefilter not in PREFILTER_STRUCTURES:
+        raise table.error(
+            "prefilter", "unknown prefilter", f"one of {list(PREFILTER_STRUCTURES)}", prefilter
+        )
+    raw = table.raw("objective")
+    objective = None if raw is None else _located(table, "objective", lambda: Objective.parse(raw))
+    return QFTOptions(frequencies, controller, prefilter, objective)
+
+
+def controller_structure(value: object) -> ControllerStructure:
+    """A controller structure from a name (``"pid"``) or a table (``{structure = "lead-lag",
+    zeros = 2, poles = 2, integrator = true}``)."""
+    if isinstance(value, str):
+        return ControllerStructure(value)
+    if not isinstance(value, Mapping):
+        raise SpecError("wrong type", expected="a structure name or a table", got=value)
+    sub = _Table(value, "", "")
+    kind = sub.string("structure", required=True)
+    zeros = sub.integer("zeros", 1)
+    poles = sub.integer("poles", 1)
+    integrator = sub.raw("integrator")
+    if integrator is not None and not isinstance(integrator, bool):
+        raise SpecError("integrator", expected="true or false", got=integrator)
+    fixed = sub.number("filter", positive=True)
+    sub.finish()
+    return ControllerStructure(kind, zeros, poles, bool(integrator), fixed)
+
+
+def _located(table: _Table, name: str, build):
+    try:
+        return build()
+    except SpecError as exc:
+        raise SpecError(
+            exc.detail, source=table.source, key=table.key(name), expected=exc.expected, got=exc.got
+        ) from None
 
 
 def _check_tracking_band(table: _Table, lower: Expression, upper: Expression, band: Band) -> None:

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from tuner import settings
+from tuner.errors import SpecError
 from tuner.spec import poly
 from tuner.spec.expr import Expression
 
@@ -73,12 +75,132 @@ class TrackingSpec:
     band: Band = Band()
 
 
+#: Controller structures the QFT designer shapes.
+CONTROLLER_STRUCTURES = ("gain", "pid", "pid-filter", "lead-lag")
+#: Prefilter structures (unit DC gain).
+PREFILTER_STRUCTURES = ("none", "first-order", "second-order")
+#: Objectives of the QFT designer, combinable with weights.
+OBJECTIVES = ("hf-gain", "crossover")
+
+
+@dataclass(frozen=True)
+class ControllerStructure:
+    """A fixed controller structure.
+
+    Attributes
+    ----------
+    kind
+        ``gain`` (``k``), ``pid`` (``kp + ki/s + kd s``), ``pid-filter``
+        (``kp + ki/s + kd N s/(s + N)``) or ``lead-lag``
+        (``k prod(1 + s/z_i) / prod(1 + s/p_j)``, optionally over ``s``).
+    zeros, poles
+        Numbers of real zeros and poles of a lead-lag (``zeros <= poles``).
+    integrator
+        Whether a lead-lag has an integrator.
+    filter
+        A fixed derivative-filter N of ``pid-filter``; None lets the designer choose it.
+    """
+
+    kind: str = "pid"
+    zeros: int = 1
+    poles: int = 1
+    integrator: bool = False
+    filter: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in CONTROLLER_STRUCTURES:
+            raise SpecError(
+                "unknown controller structure",
+                expected=f"one of {list(CONTROLLER_STRUCTURES)}",
+                got=self.kind,
+            )
+        for name in ("zeros", "poles"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise SpecError(f"`{name} >= 0` must hold", expected="an integer", got=value)
+        if self.kind == "lead-lag" and not (self.zeros <= self.poles and self.poles >= 1):
+            raise SpecError(
+                "a lead-lag needs `1 <= poles` and `zeros <= poles` (a proper controller)",
+                got={"zeros": self.zeros, "poles": self.poles},
+            )
+        if self.filter is not None and not (math.isfinite(self.filter) and self.filter > 0):
+            raise SpecError("`filter > 0` must hold", expected="a positive number", got=self.filter)
+
+    def describe(self) -> str:
+        """Short text, e.g. ``lead-lag(2 zeros, 3 poles, integrator)``."""
+        if self.kind == "lead-lag":
+            extra = ", integrator" if self.integrator else ""
+            return f"lead-lag({self.zeros} zeros, {self.poles} poles{extra})"
+        if self.kind == "pid-filter" and self.filter is not None:
+            return f"pid-filter(N = {self.filter:g})"
+        return self.kind
+
+
+@dataclass(frozen=True)
+class Objective:
+    """A weighted sum of named objectives (logarithms of each quantity, so weights are unitless).
+
+    ``hf-gain``: the controller's high-frequency gain for its structure (the QFT optimum);
+    ``crossover``: the nominal loop's gain-crossover frequency.
+    """
+
+    weights: tuple[tuple[str, float], ...] = (("hf-gain", 1.0),)
+
+    @classmethod
+    def parse(cls, value: object) -> Objective:
+        """From ``"hf-gain"``, ``"hf-gain=1,crossover=0.2"`` or a mapping name -> weight."""
+        if isinstance(value, str):
+            items = []
+            for part in value.split(","):
+                name, _, weight = part.strip().partition("=")
+                items.append((name.strip(), weight.strip() or "1"))
+        elif isinstance(value, Mapping):
+            items = list(value.items())
+        else:
+            raise SpecError("wrong type", expected="a name, 'name=w,...' or a table", got=value)
+        weights = []
+        for name, weight in items:
+            if name not in OBJECTIVES:
+                raise SpecError(
+                    "unknown objective", expected=f"one of {list(OBJECTIVES)}", got=name
+                )
+            try:
+                number = float(weight)
+            except (TypeError, ValueError):
+                number = math.nan
+            if isinstance(weight, bool) or not (math.isfinite(number) and number >= 0):
+                raise SpecError(
+                    f"objective weight of {name!r}", expected="a number >= 0", got=weight
+                )
+            weights.append((name, number))
+        if not any(w > 0 for _, w in weights):
+            raise SpecError("an objective needs a positive weight", got=value)
+        return cls(tuple(weights))
+
+    def describe(self) -> str:
+        """E.g. ``hf-gain`` or ``hf-gain=1,crossover=0.2``."""
+        if len(self.weights) == 1 and self.weights[0][1] == 1.0:
+            return self.weights[0][0]
+        return ",".join(f"{n}={w:g}" for n, w in self.weights)
+
+
+@dataclass(frozen=True)
+class QFTOptions:
+    """Designer defaults a problem file may set (the CLI options override them)."""
+
+    frequencies: tuple[float, ...] | None = None
+    controller: ControllerStructure | None = None
+    prefilter: str | None = None
+    objective: Objective | None = None
+
+
 @dataclass(frozen=True)
 class QFTSpecs:
     """The QFT specs of a loop; every kind optional."""
 
     magnitudes: tuple[MagnitudeSpec, ...] = ()
     tracking: TrackingSpec | None = None
+    options: QFTOptions = field(default_factory=QFTOptions)
 
     def by_kind(self, kind: str) -> MagnitudeSpec | None:
         """The magnitude spec of ``kind``, if the loop sets one."""

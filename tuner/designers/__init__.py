@@ -1,0 +1,1 @@
+"""Designers: one module per method, each returning a :class:`tuner.spec.design.Design` record."""
