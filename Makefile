@@ -1,5 +1,6 @@
 # Two commands do all the set-up on a fresh machine (Python 3.11+ and pip):
-#   make demo   - create .venv/, install tuner, score the seed problem and write results/
+#   make demo   - create .venv/, install tuner, reproduce the seed paper, tune its three joints
+#                 (QFT) and score every design alike; writes results/
 #   make test   - create .venv/, install tuner with test tools, lint and run the tests
 PYTHON ?= python3
 VENV := .venv
@@ -19,6 +20,8 @@ setup: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/tuner check problems/manipulator.toml
 	$(BIN)/tuner reproduce paper --out results/reproduction
+	$(BIN)/tuner design problems/manipulator.toml --loop all --controller pid \
+		--prefilter first-order --compare --plot results/qft/figures --out results/qft
 
 test: $(STAMP)
 	$(BIN)/python -m ruff check tuner tests benchmarks
@@ -31,6 +34,7 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/scoring_throughput.py --out results/benchmarks
+	$(BIN)/python benchmarks/qft_design.py --out results/benchmarks
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

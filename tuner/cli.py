@@ -72,7 +72,9 @@ def _parser() -> argparse.ArgumentParser:
 
     design = commands.add_parser("design", help="design a controller for a loop, certified")
     design.add_argument("problem", help="problem file (TOML)")
-    design.add_argument("--loop", required=True, help="loop name")
+    design.add_argument(
+        "--loop", required=True, action="append", help="loop name (repeatable), or 'all'"
+    )
     design.add_argument("--method", default="qft", choices=["qft"], help="design method")
     design.add_argument(
         "--controller", help="controller structure: pid, pid-filter, lead-lag (default: pid)"
@@ -92,7 +94,12 @@ def _parser() -> argparse.ArgumentParser:
     design.add_argument("--starts", type=int, default=None, help="multi-start points")
     design.add_argument("--seed", type=int, default=None, help="seed of the starting points")
     design.add_argument("--json", action="store_true", help="print the JSON record only")
-    design.add_argument("--out", type=Path, help="also write the record (JSON) here")
+    design.add_argument(
+        "--out", type=Path, help="also write the record here (JSON; a folder for several loops)"
+    )
+    design.add_argument(
+        "--compare", action="store_true", help="score the design beside the loop's references"
+    )
     design.add_argument("--plot", type=Path, help="also draw the design's figures into this folder")
     design.set_defaults(run=_design)
 
@@ -175,7 +182,8 @@ def _design(args: argparse.Namespace) -> int:
     from tuner.designers import qft
 
     problem = problem_mod.load(args.problem)
-    loop = problem.loop(args.loop)
+    names = list(problem.loops) if args.loop == ["all"] else args.loop
+    loops = [problem.loop(name) for name in names]
     kwargs: dict[str, Any] = {
         "controller": _structure_option(args),
         "prefilter": args.prefilter,
@@ -185,18 +193,77 @@ def _design(args: argparse.Namespace) -> int:
         "starts": settings.QFT_STARTS if args.starts is None else args.starts,
         "seed": settings.QFT_SEED if args.seed is None else args.seed,
     }
-    record = qft.design(loop, **kwargs)
-    document = {"problem": problem.name, **record.to_dict()}
+    documents, comparisons = [], []
+    for loop in loops:
+        print(f"tuner: designing {loop.name} ...", file=sys.stderr)
+        record = qft.design(loop, **kwargs)
+        documents.append({"problem": problem.name, **record.to_dict()})
+        if args.compare:
+            comparisons += _comparison(loop, record)
+        if args.plot is not None:
+            _plot_design(loop, record, args.plot / loop.name if len(loops) > 1 else args.plot)
+        if not args.json:
+            _print_design(loop, record)
     if args.out is not None:
-        files.write_text(args.out, files.dumps(document))
-        print(f"tuner: wrote {args.out}", file=sys.stderr)
-    if args.plot is not None:
-        _plot_design(loop, record, args.plot)
+        _write_designs(args.out, problem, documents, comparisons, len(loops) > 1)
     if args.json:
-        sys.stdout.write(files.dumps(document))
-    else:
-        _print_design(loop, record)
-    return EXIT_OK if record.status == "certified" else EXIT_FAILED
+        output = documents[0] if len(documents) == 1 else documents
+        if comparisons:
+            output = {"designs": documents, "comparison": comparisons}
+        sys.stdout.write(files.dumps(output))
+    elif comparisons:
+        print(_comparison_text(comparisons))
+    certified = all(d["status"] == "certified" for d in documents)
+    return EXIT_OK if certified else EXIT_FAILED
+
+
+def _comparison(loop: Loop, record: Design) -> list[dict[str, Any]]:
+    from tuner import compare
+
+    designs = {"tuner": record}
+    designs.update({name: ref.design(loop.name) for name, ref in loop.references.items()})
+    return compare.rows(loop, designs)
+
+
+def _comparison_text(comparisons: list[dict[str, Any]]) -> str:
+    rows = []
+    for c in comparisons:
+        row = {"loop": c["loop"], "design": c["design"], "certified": c["certified"]}
+        row.update({k: v for k, v in c["gains"].items() if k in ("kp", "ki", "kd", "alpha")})
+        row["hf gain"] = c["hf_gain"]
+        row.update({f"{k} dB": v for k, v in c["margins_db"].items()})
+        row.update({f"worst {k}": c["worst"][k] for k in ("iae", "itae", "peak_effort")})
+        rows.append(row)
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    return _text_table([{k: r.get(k) for k in columns} for r in rows])
+
+
+def _write_designs(out: Path, problem: Problem, documents, comparisons, several: bool) -> None:
+    if not several and not comparisons:
+        files.write_text(out, files.dumps(documents[0]))
+        print(f"tuner: wrote {out}", file=sys.stderr)
+        return
+    for document in documents:
+        files.write_text(out / f"{document['loop']}.json", files.dumps(document))
+    if comparisons:
+        files.write_text(out / "comparison.json", files.dumps(comparisons))
+        command = " ".join(["tuner", *sys.argv[1:]]) if sys.argv[1:] else "tuner design ..."
+        files.write_text(
+            out / "README.md",
+            f"# QFT designs for {problem.name}\n\nRegenerate with `{command}` "
+            "(or `make demo`).\n\nEach designed controller beside the problem's reference "
+            "designs, all scored alike: the independent certificate's margins (dB, positive = "
+            "met) and the worst step-response indices over the corners and "
+            f"{settings_samples()} random plants.\n\n```\n{_comparison_text(comparisons)}\n```\n",
+        )
+    print(f"tuner: wrote {len(documents)} design(s) into {out}", file=sys.stderr)
+
+
+def settings_samples() -> int:
+    """Random plants the comparison scores besides the corners (the loops' default)."""
+    from tuner import settings
+
+    return settings.EVALUATE_RANDOM_SAMPLES
 
 
 def _structure_option(args: argparse.Namespace):

@@ -77,6 +77,8 @@ QFT_POINTS_PER_DECADE = 8
 #: Frequencies the exchange may add, relative to the reference frequency (below this, the
 #: design constraints differ from their DC limits only at rounding level).
 QFT_EXCHANGE_RANGE = (1e-6, 1e3)
+#: Each violation joins the design set with these neighbours (factors on its frequency).
+QFT_EXCHANGE_CLUSTER = (0.9, 0.97, 1.0, 1.03, 1.1)
 #: Template samples: nominal, corners and this many points along every edge of the box (where a
 #: template's boundary lies); the exchange adds interior plants where the certificate finds them.
 QFT_TEMPLATE_EDGE_POINTS = 4
@@ -112,13 +114,19 @@ TEMPLATE_GRID_POINTS = 7
 TEMPLATE_EDGE_POINTS = 21
 #: Phase step (degrees) of the bound grid on [-360, 0], both ends included.
 BOUND_PHASE_STEP_DEG = 1.0
-#: Tracking bounds: the nominal-loop magnitudes scanned (dB), lowest, highest and step. A scan
-#: point forbidden at the lowest (highest) magnitude is taken as forbidden below (above) it.
+#: Tracking bounds: the widest range of nominal-loop magnitudes scanned (dB) and the scan step.
+#: The scan is narrowed to where the answer is not proven analytically; where it is not, a point
+#: forbidden at the lowest (highest) magnitude is taken as forbidden below (above) it.
 BOUND_SCAN_MIN_DB = -60.0
 BOUND_SCAN_MAX_DB = 100.0
 BOUND_SCAN_STEP_DB = 0.5
-#: Bisections refining each edge of a scanned forbidden set (each halves the bracket in dB).
-BOUND_BISECTIONS = 40
+#: Tracking bounds: width (dB) below which a magnitude interval the refinement between scan
+#: points cannot certify allowed is taken as forbidden (how far outside its true edge a bound
+#: may lie).
+BOUND_RESOLUTION_DB = 1e-4
+#: Tracking bounds: most magnitude intervals the refinement keeps open at once; beyond it every
+#: open interval is taken as forbidden (bounds memory and time in degenerate cases).
+BOUND_WORKLIST_MAX = 400_000
 #: Largest (template points x phases x magnitudes) block evaluated at once in a scan (memory).
 BOUND_SCAN_BLOCK = 2_000_000
 
@@ -126,11 +134,17 @@ BOUND_SCAN_BLOCK = 2_000_000
 #: Resolution of every written PNG (dots per inch) and the figure size (inches).
 PLOT_DPI = 110
 PLOT_SIZE = (8.0, 5.5)
-#: Frequencies of the validation curves, spanning decades around the family's crossovers.
+#: Frequencies of the validation curves, spanning decades around the family's crossovers, and
+#: the coarse grid (low, high rad/s, points) that locates those crossovers.
 PLOT_FREQ_POINTS = 600
 PLOT_DECADES_AROUND_CROSSOVER = 2.0
+PLOT_COARSE_GRID = (1e-5, 1e6, 551)
 #: Random plants drawn for the validation curves (besides nominal, corners and edges), and seed.
 PLOT_RANDOM_SAMPLES = 40
 PLOT_SEED = 5
 #: Time points of the plotted step responses.
 PLOT_STEP_POINTS = 401
+#: Design frequencies of the figures when neither the design nor the problem names them: this
+#: many, log-spaced from decades below to decades above the nominal loop's crossover.
+PLOT_DESIGN_POINTS = 8
+PLOT_DESIGN_DECADES = (2.0, 1.0)

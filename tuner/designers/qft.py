@@ -299,9 +299,9 @@ def _spec_constraints(loop: Loop, w: float, p_values: np.ndarray, c: tuple, f: t
         else:  # control_effort
             add(_log_abs2(*c) - log_1l, -np.inf, limit)
     tracking = loop.qft.tracking
-    if tracking is not None and f is not None and tracking.band.low <= w <= tracking.band.high:
+    if tracking is not None and tracking.band.low <= w <= tracking.band.high:
         lo, hi = _tracking_limits(tracking, w)
-        add(_log_abs2(*f) + log_t, lo, hi)
+        add(log_t if f is None else _log_abs2(*f) + log_t, lo, hi)  # no prefilter: F = 1
     return expressions, lower, upper
 
 
@@ -310,14 +310,18 @@ def _tracking_limits(tracking, w: float) -> tuple[float, float]:
 
     The upper margin shrinks towards low frequencies: an integrating loop has ``|F T| -> 1`` as
     w -> 0, and so does a typical ``T_U``, so no fixed margin could be kept there; half of the
-    room ``T_U`` leaves above 0 dB is used instead, where that is less.
+    room ``T_U`` leaves above 0 dB is used instead, where that is less; likewise the lower margin
+    for a ``T_L`` that approaches 0 dB. Neither takes more than half the band, so the tightened
+    band is never empty (IPOPT rejects ``lbg > ubg``).
     """
     margin_db = settings.QFT_MARGIN_DB
     lower_db = 20 * math.log10(float(magnitude(tracking.lower, [w])[0]))
     upper_db = 20 * math.log10(float(magnitude(tracking.upper, [w])[0]))
-    upper_margin = min(margin_db, max(0.0, 0.5 * upper_db))
+    half_band = max(0.0, 0.5 * (upper_db - lower_db))
+    upper_margin = min(margin_db, max(0.0, 0.5 * upper_db), half_band)
+    lower_margin = min(margin_db, max(0.0, -0.5 * lower_db), half_band)
     to_log2 = _LN10 / 10  # dB -> log|.|^2
-    return (lower_db + margin_db) * to_log2, (upper_db - upper_margin) * to_log2
+    return (lower_db + lower_margin) * to_log2, (upper_db - upper_margin) * to_log2
 
 
 def _routh_pivots(coefficients: Sequence) -> list:
@@ -558,7 +562,8 @@ def _design_with(
     prefilter_model = prefilter_structure(kind)
     design_set = _initial_set(loop, frequencies, template)
     rng = np.random.default_rng(seed)
-    initial = _initial_points(loop, model, prefilter_model, structure, starts, rng)
+    guess = _initial_guess(loop, model, prefilter_model, structure)
+    seeded = initial = _initial_points(guess, starts, rng)
     best: _Candidate | None = None
     history = []
     for round_number in range(1, rounds + 1):
@@ -566,6 +571,9 @@ def _design_with(
             problem = _build(loop, design_set, model, prefilter_model, objective, limits)
         with watch.stage("solve"):
             candidates = [_solve(problem, x0, model, prefilter_model) for x0 in initial]
+            if initial is not seeded and not any(c.feasible for c in candidates):
+                # Failed warm starts do not make the NLP infeasible: try the seeded starts too.
+                candidates += [_solve(problem, x0, model, prefilter_model) for x0 in seeded]
         # Feasible solutions by objective; if there is none, the least violation (for diagnosis).
         candidates.sort(key=lambda c: (not c.feasible, c.objective if c.feasible else c.violation))
         chosen = candidates[0]
@@ -629,15 +637,18 @@ def _initial_set(
     return _DesignSet(sorted(chosen), samples, stable, w_range)
 
 
-def _initial_points(loop, model, prefilter_model, structure, starts, rng) -> list[np.ndarray]:
-    """Seeded starts: a loop-shaping guess, then log-normal perturbations of it."""
+def _initial_guess(loop, model, prefilter_model, structure) -> np.ndarray:
+    """Log-variables of a simple loop-shaping controller (and prefilter)."""
     guess = _guess(loop, model, structure)
     if prefilter_model is not None:
         guess = np.concatenate([guess, _prefilter_guess(loop, prefilter_model)])
-    points = [guess]
-    for _ in range(starts - 1):
-        points.append(guess + rng.normal(0.0, settings.QFT_START_SPREAD, guess.size))
-    return points
+    return guess
+
+
+def _initial_points(guess: np.ndarray, starts: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """Seeded starts: the loop-shaping guess, then log-normal perturbations of it."""
+    spread = settings.QFT_START_SPREAD
+    return [guess] + [guess + rng.normal(0.0, spread, guess.size) for _ in range(starts - 1)]
 
 
 def _guess(loop: Loop, model: _Structure, structure: ControllerStructure) -> np.ndarray:
@@ -734,7 +745,10 @@ def _exchange(certificate: Certificate, design_set: _DesignSet, loop: Loop) -> b
         if spec.passed is not False:
             continue
         for point in spec.violations:
-            added |= design_set.add_frequency(point["frequency"])
+            # The violation and its neighbours: a peak that is pinned at one frequency would
+            # otherwise just move to the next gap between design frequencies.
+            for factor in settings.QFT_EXCHANGE_CLUSTER:
+                added |= design_set.add_frequency(point["frequency"] * factor)
             added |= design_set.add_sample(point["parameters"], loop.plant)
     return added
 

@@ -1,0 +1,385 @@
+"""Tests of tuner.designers.qft, the QFT designer.
+
+Reference values are hand derivations written out next to each case, or the paper (Carreño &
+Villamizar 2022, Table I, as transcribed in problems/manipulator.toml). Nothing is compared with
+numbers taken from the designer itself, except where a test checks that two runs agree or that a
+limit excludes the unlimited design.
+
+The known answers use the ``gain`` structure (C = k, high-frequency gain k) on integrators
+P = K/s, where every closed-loop magnitude is monotone in w and K:
+
+    L = K k/s,  S = s/(s + K k),  T = K k/(s + K k),  P S = K/(s + K k),  C S = k s/(s + K k).
+
+The designer tightens every bound by ``settings.QFT_MARGIN_DB`` = m dB: it imposes
+``|X| <= W rho`` (and ``|F T| >= c/rho`` for a lower bound) with ``rho = 10^(-m/20)``, so its least
+k is the exact least k of the bound ``W rho`` -- not of ``W`` -- and the certificate, which checks
+``W`` itself, passes with the slack ``1/rho`` in hand.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tuner import settings
+from tuner.designers.qft import design
+from tuner.errors import SpecError
+from tuner.spec.problem import from_dict, load
+from tuner.spec.specs import ControllerStructure
+from tuner.verify import verify
+
+MANIPULATOR = Path(__file__).resolve().parents[2] / "problems" / "manipulator.toml"
+GAIN = ControllerStructure("gain")
+PID = ControllerStructure("pid")
+#: The factor every bound is tightened by (module docstring).
+RHO = 10 ** (-settings.QFT_MARGIN_DB / 20)
+#: Kd of the paper's PID controllers, Table I (eq. 17): Links 1, 2, 3.
+TABLE_I_KD = {"joint1": 5.0, "joint2": 5.0, "joint3": 1.76}
+
+
+def _loop(plant: str, parameters: dict, qft: dict | None):
+    """A one-loop problem built with from_dict, and its loop."""
+    table = {"plant": plant, "parameters": parameters}
+    if qft is not None:
+        table["qft"] = qft
+    return from_dict({"name": "test", "loops": {"loop": table}}).loop("loop")
+
+
+def _integrator(qft: dict | None, K=1.0):
+    """P = K/s with K fixed (a number) or uncertain (an interval)."""
+    return _loop("K/s", {"K": K}, qft)
+
+
+def _gain(record) -> float:
+    """The designed k, after checking that the record is the gain structure C = k."""
+    k = record.info["gains"]["k"]
+    assert record.controller.num == (k,)
+    assert record.controller.den == (1.0,)
+    assert record.info["hf_gain"] == k
+    return k
+
+
+def _named(record) -> set[str]:
+    """The specs a record's diagnosis names, after checking each entry's form."""
+    entries = record.info["diagnosis"]
+    assert entries
+    for entry in entries:
+        assert entry["margin_db"] < 0
+        assert 0 < entry["frequency"] < math.inf
+        assert entry["parameters"]
+    return {entry["spec"] for entry in entries}
+
+
+# --- known answers, one per spec kind -----------------------------------------------------------
+
+
+def _k_sensitivity(bound: float, w_b: float) -> float:
+    # |S|^2 = w^2/(w^2 + k^2) rises with w, so |S| <= W on [0, w_b] iff it holds at w_b:
+    # w_b^2 <= W^2 (w_b^2 + k^2)  <=>  k >= w_b sqrt(1 - W^2)/W.
+    return w_b * math.sqrt(1 - bound**2) / bound
+
+
+def test_sensitivity_least_gain_is_the_tightened_bound():
+    W, w_b = 0.5, 2.0
+    record = design(_integrator({"sensitivity": {"bound": W, "up_to": w_b}}), controller=GAIN)
+    assert record.status == "certified"
+    k = _gain(record)
+    # The binding point is w_b, which is a design frequency (band edges are), so the least k is
+    # the exact one for the bound W rho: k(W rho)/k(W) = 1.00307 here (about
+    # 1 + m ln(10)/20/(1 - W^2)), the tolerance the margin implies.
+    assert k > _k_sensitivity(W, w_b)
+    assert k == pytest.approx(_k_sensitivity(W * RHO, w_b), rel=1e-6)
+
+
+def test_input_disturbance_least_gain_is_the_tightened_bound():
+    W = 0.25
+    record = design(_integrator({"input_disturbance": W}), controller=GAIN)
+    assert record.status == "certified"
+    k = _gain(record)
+    # |P S| = 1/sqrt(w^2 + k^2) is largest as w -> 0: |P S| <= W for all w iff k >= 1/W. The
+    # designer imposes W rho down to its lowest design frequency w0 (two decades below the plant's
+    # unit-gain frequency, 1 rad/s: w0 = 0.01), so k = sqrt(1/(W rho)^2 - w0^2), within
+    # w0^2 W^2/2 = 3e-6 (relative) of 1/(W rho).
+    assert 1 / W < k <= 1 / (W * RHO)
+    assert k == pytest.approx(1 / (W * RHO), rel=1e-5)
+
+
+@pytest.mark.parametrize("cap", [3.5, 3.45])
+def test_control_effort_caps_the_gain(cap):
+    # |C S| = k w/sqrt(w^2 + k^2) rises to k as w -> inf: |C S| <= W for all w iff k <= W.
+    # With |S| <= 0.5 up to 2 rad/s (k >= k0 = 2 sqrt(0.75)/0.5 = 3.4641, tightened to 3.4747), the
+    # specs are feasible iff k0 <= W: W = 3.5 is (and still is when tightened: 3.4747 <= 3.5 rho =
+    # 3.492), W = 3.45 is not.
+    W, w_b = 0.5, 2.0
+    loop = _integrator({"sensitivity": {"bound": W, "up_to": w_b}, "control_effort": cap})
+    record = design(loop, controller=GAIN)
+    if cap >= _k_sensitivity(W, w_b):
+        assert record.status == "certified"
+        k = _gain(record)
+        assert k == pytest.approx(_k_sensitivity(W * RHO, w_b), rel=1e-6)
+        assert k <= cap
+    else:
+        assert record.status == "infeasible"
+        assert not record.info["certificate"]["passed"]
+        # Every k fails one of the two (k < k0 or k > W), and nothing else is asked.
+        assert _named(record) <= {"sensitivity", "control_effort"}
+
+
+def _k_stability_max(bound: float, w_1: float) -> float:
+    # |T|^2 = k^2/(w^2 + k^2) falls with w, so |T| <= M on [w_1, inf) iff it holds at w_1:
+    # k^2 <= M^2 (w_1^2 + k^2)  <=>  k <= M w_1/sqrt(1 - M^2).
+    return bound * w_1 / math.sqrt(1 - bound**2)
+
+
+# |T| <= 0.8 from 10 rad/s: k <= 13.333 (13.249 tightened); |P S| <= 0.1: k >= 10 (10.023).
+STABILITY_AND_DISTURBANCE = {"stability": {"bound": 0.8, "from": 10.0}, "input_disturbance": 0.1}
+
+
+def test_stability_and_disturbance_feasible_interval():
+    loop = _integrator(STABILITY_AND_DISTURBANCE)
+    least = design(loop, controller=GAIN)
+    assert least.status == "certified"
+    # The least k is the tightened disturbance bound 1/(0.1 rho), less w0^2/(2 k^2) = 5e-5 with
+    # w0 = 0.1 (two decades below the band edge 10: see the input-disturbance case).
+    assert _gain(least) == pytest.approx(1 / (0.1 * RHO), rel=1e-4)
+    # A lower limit on k moves the least k up to it, while it is below the tightened upper end of
+    # the interval (13.249) ...
+    pushed = design(loop, controller=GAIN, limits={"k": (13.2, 1e3)})
+    assert pushed.status == "certified"
+    assert _gain(pushed) == pytest.approx(13.2, rel=1e-6)
+    assert _gain(pushed) < _k_stability_max(0.8 * RHO, 10.0)
+
+
+def test_stability_beyond_the_interval_is_infeasible():
+    # ... and beyond its exact upper end (13.333) the stability spec must fail, at w_1 = 10 where
+    # |T| = k/sqrt(100 + k^2) is largest, by 20 log10(0.8 sqrt(100 + k^2)/k) dB.
+    limit = 13.5
+    assert limit > _k_stability_max(0.8, 10.0)
+    record = design(
+        _integrator(STABILITY_AND_DISTURBANCE), controller=GAIN, limits={"k": (limit, 1e3)}
+    )
+    assert record.status == "infeasible"
+    k = _gain(record)
+    assert k >= limit * (1 - 1e-6)
+    assert _named(record) == {"stability"}
+    (entry,) = record.info["diagnosis"]
+    assert entry["frequency"] == pytest.approx(10.0, rel=1e-6)
+    assert entry["margin_db"] == pytest.approx(
+        20 * math.log10(0.8 * math.hypot(10.0, k) / k), abs=1e-6
+    )
+
+
+def _k_tracking(lower: float, w_b: float) -> float:
+    # P = K/s, K in [1, 2], C = k, F = a/(s + a): |T| = K k/sqrt(w^2 + K^2 k^2) rises with K and
+    # falls with w, and |F| = a/sqrt(w^2 + a^2) < 1 falls with w. Upper bound T_U = 1: |F T| < 1
+    # always holds. Lower bound c on [0, w_b]: the worst point is K = 1, w = w_b, and needs
+    # |T(K=1, j w_b)| >= c/|F(j w_b)| > c, i.e. k > c w_b/sqrt(1 - c^2) -- the least k, approached
+    # as a -> inf. (The spread condition |T(K=2)|/|T(K=1)| <= 1/c at w_b asks only
+    # k >= w_b sqrt(4 c^2 - 1)/(2 sqrt(1 - c^2)) = 3.43 for c = 0.9, w_b = 2: weaker than 4.13.)
+    return lower * w_b / math.sqrt(1 - lower**2)
+
+
+@pytest.mark.parametrize("prefilter", ["first-order", "none"])
+def test_tracking_least_gain(prefilter):
+    c, w_b = 0.9, 2.0
+    loop = _integrator({"tracking": {"lower": str(c), "upper": "1", "up_to": w_b}}, K=[1.0, 2.0])
+    record = design(loop, controller=GAIN, prefilter=prefilter)
+    assert record.status == "certified"
+    k = _gain(record)
+    # Tightened, the lower bound is c/rho; without a prefilter (F = 1, the a -> inf limit) the
+    # least k is the same.
+    assert k > _k_tracking(c, w_b)
+    assert k == pytest.approx(_k_tracking(c / RHO, w_b), rel=1e-6)
+    if prefilter == "none":
+        assert record.prefilter is None
+    else:
+        assert len(record.prefilter.den) == 2
+        assert record.prefilter.num[-1] == record.prefilter.den[-1]  # unit DC gain
+
+
+def test_tracking_lower_bound_reaching_0_db():
+    # T_L = 1/(1 + s/2) reaches 0 dB at DC, where |F T| -> 1 too, so no fixed margin fits there.
+    # Exactly: (1 + w^2/k^2)(1 + w^2/a^2) <= 1 + w^2/4 on [0, 2] (K = 1 is worst), i.e.
+    # 1/k^2 + 1/a^2 + w^2/(k^2 a^2) <= 1/4: k > 2 (a -> inf). Near DC the designer keeps half the
+    # room T_L leaves below 0 dB, |F T|^2 >= |T_L|, i.e. 1/k^2 + 1/a^2 <= 1/8: k >= 2 sqrt(2).
+    loop = _integrator({"tracking": {"lower": "1/(1 + s/2)", "upper": "1", "up_to": 2.0}}, [1, 2])
+    record = design(loop, controller=GAIN, prefilter="first-order")
+    assert record.status == "certified"
+    assert _gain(record) == pytest.approx(2 * math.sqrt(2), rel=1e-3)
+
+
+# --- the paper's joints -------------------------------------------------------------------------
+
+
+@functools.cache
+def _paper_design(joint: str):
+    loop = load(MANIPULATOR).loop(joint)
+    return loop, design(loop, controller=PID, prefilter="first-order")
+
+
+@pytest.mark.parametrize("joint", sorted(TABLE_I_KD))
+def test_paper_joint_pid_is_certified(joint):
+    loop, record = _paper_design(joint)
+    assert record.status == "certified"
+    gains = record.info["gains"]
+    # C = kp + ki/s + kd s = (kd s^2 + kp s + ki)/s; the hf gain of an ideal PID is kd.
+    assert record.controller.num == pytest.approx((gains["kd"], gains["kp"], gains["ki"]))
+    assert record.controller.den == (1.0, 0.0)
+    assert record.info["hf_gain"] == pytest.approx(gains["kd"])
+    assert gains["kd"] <= TABLE_I_KD[joint] / 2
+    # The status is the certificate's, which is verify's on the same (default) settings ...
+    assert record.info["certificate"] == verify(loop, record).to_dict()
+    assert record.info["certificate"]["passed"]
+    # ... and fresh plants and a new seed do not overturn it.
+    assert verify(loop, record, random_samples=1500, seed=12345).passed
+    json.dumps(record.to_dict(), allow_nan=False)
+
+
+def test_paper_design_is_deterministic():
+    loop, first = _paper_design("joint3")
+    again = design(loop, controller=PID, prefilter="first-order")
+    assert again.info["gains"] == first.info["gains"]
+    assert (again.controller, again.prefilter) == (first.controller, first.prefilter)
+
+
+# --- structures ---------------------------------------------------------------------------------
+
+
+def _structure_design(structure, prefilter="first-order", limits=None):
+    """Joint 3, cheaply: two starts, templates from the corners (the exchange adds the rest)."""
+    loop = load(MANIPULATOR).loop("joint3")
+    record = design(
+        loop,
+        controller=structure,
+        prefilter=prefilter,
+        limits=limits,
+        starts=2,
+        template=loop.plant.corners(),
+    )
+    assert record.status == "certified"
+    controller = record.controller
+    assert record.info["hf_gain"] == pytest.approx(controller.num[0] / controller.den[0])
+    return record, record.info["gains"]
+
+
+@pytest.mark.parametrize("fixed", [None, 50.0])
+def test_pid_filter(fixed):
+    record, g = _structure_design(ControllerStructure("pid-filter", filter=fixed))
+    # kp + ki/s + kd N s/(s + N) = ((kp + kd N) s^2 + (kp N + ki) s + ki N)/(s^2 + N s).
+    n = g["N"]
+    expected = (g["kp"] + g["kd"] * n, g["kp"] * n + g["ki"], g["ki"] * n)
+    assert record.controller.num == pytest.approx(expected, rel=1e-9)
+    assert record.controller.den == pytest.approx((1.0, n, 0.0), rel=1e-12)  # proper
+    if fixed is not None:
+        assert n == fixed
+
+
+@pytest.mark.parametrize(("zeros", "poles", "integrator"), [(1, 2, False), (2, 2, True)])
+def test_lead_lag(zeros, poles, integrator):
+    structure = ControllerStructure("lead-lag", zeros=zeros, poles=poles, integrator=integrator)
+    record, g = _structure_design(structure)
+    # k prod(1 + s/z_i) / (prod(1 + s/p_j) s^integrator), descending powers of s.
+    num = [g["k"]]
+    for i in range(zeros):
+        num = np.polymul(num, [1 / g[f"z{i + 1}"], 1.0])
+    den = [1.0, 0.0] if integrator else [1.0]
+    for j in range(poles):
+        den = np.polymul(den, [1 / g[f"p{j + 1}"], 1.0])
+    assert record.controller.num == pytest.approx(tuple(num), rel=1e-9)
+    assert record.controller.den == pytest.approx(tuple(den), rel=1e-9)
+    assert len(record.controller.num) <= len(record.controller.den)  # proper
+
+
+def test_second_order_prefilter():
+    record, g = _structure_design(PID, prefilter="second-order")
+    wn, zeta = g["wn"], g["zeta"]
+    # F = wn^2/(s^2 + 2 zeta wn s + wn^2): unit DC gain, damping within the designer's range.
+    assert record.prefilter.num == pytest.approx((wn**2,), rel=1e-12)
+    assert record.prefilter.den == pytest.approx((1.0, 2 * zeta * wn, wn**2), rel=1e-12)
+    low, high = settings.QFT_DAMPING_RANGE
+    assert low * (1 - 1e-6) <= zeta <= high * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("limit", [(1e-6, 0.01), (0.5, 100.0)])
+def test_limits_bound_the_gain(limit):
+    # Both limits exclude joint 3's unlimited design (kd = 0.023); IPOPT may relax a bound by
+    # 1e-8 of the log-variable.
+    low, high = limit
+    assert not low <= _paper_design("joint3")[1].info["gains"]["kd"] <= high
+    _, g = _structure_design(PID, limits={"kd": limit})
+    assert low * (1 - 1e-6) <= g["kd"] <= high * (1 + 1e-6)
+
+
+# --- bad options --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"kind": "pi"},
+        {"kind": "lead-lag", "zeros": -1},
+        {"kind": "lead-lag", "poles": -1},
+        {"kind": "lead-lag", "zeros": 3, "poles": 2},
+        {"kind": "pid-filter", "filter": -5.0},
+    ],
+)
+def test_bad_structure(options):
+    with pytest.raises(SpecError):
+        ControllerStructure(**options)
+
+
+SENSITIVITY = {"sensitivity": {"bound": 0.5, "up_to": 2.0}}
+
+
+@pytest.mark.parametrize(
+    ("qft", "options"),
+    [
+        (SENSITIVITY, {"prefilter": "third-order"}),
+        (SENSITIVITY, {"prefilter": "first-order"}),  # no tracking spec
+        (SENSITIVITY, {"limits": {"kx": (1.0, 2.0)}}),
+        (SENSITIVITY, {"controller": PID, "limits": {"kd": (2.0, 1.0)}}),
+        (SENSITIVITY, {"controller": PID, "limits": {"kd": (1.0, 1.0)}}),
+        (SENSITIVITY, {"controller": PID, "limits": {"kd": (0.0, 1.0)}}),
+        (SENSITIVITY, {"starts": 0}),
+        (SENSITIVITY, {"rounds": 0}),
+        (SENSITIVITY, {"frequencies": [1.0, -1.0]}),
+        (None, {}),  # no [qft] specs
+    ],
+)
+def test_bad_options(qft, options):
+    with pytest.raises(SpecError):
+        design(_integrator(qft), **options)
+
+
+# --- infeasible specs ---------------------------------------------------------------------------
+
+
+def test_infeasible_specs_are_diagnosed():
+    # Joint 1's plant with |C S| <= 10 and a tracking band demanding 50 rad/s. Any design meeting
+    # |C S| <= 10 has |T| = |P| |C S| <= 10 |P|, and at w = 50 for K = 0.825, T = 0.4,
+    # |P| = 0.825/(50 sqrt(1 + 20^2)) = 8.2e-4: |F T| <= 0.0082 (|F| <= 1), far below
+    # |T_L(j50)| = 0.9*2500/5000 = 0.45. So every design fails tracking_lower or control_effort.
+    loop = _loop(
+        "K/(s*(T*s + 1))",
+        {"K": [0.825, 0.975], "T": [0.05, 0.4]},
+        {
+            "stability": 1.01,
+            "control_effort": 10,
+            "tracking": {"lower": "0.9*2500/(s+50)^2", "upper": "1.1", "up_to": 50},
+        },
+    )
+    # Two starts (the default is six): each start of an infeasible NLP runs IPOPT to its limits.
+    record = design(loop, prefilter="first-order", starts=2)
+    assert record.status == "infeasible"
+    named = _named(record)
+    assert named <= {"stability", "control_effort", "tracking_lower", "tracking_upper"}
+    assert named & {"tracking_lower", "control_effort"}
+    for entry in record.info["diagnosis"]:
+        assert 0.825 <= entry["parameters"]["K"] <= 0.975
+        assert 0.05 <= entry["parameters"]["T"] <= 0.4
+    json.dumps(record.to_dict(), allow_nan=False)
