@@ -151,3 +151,61 @@ def test_console_script_exit_code_without_traceback(tmp_path):
     assert result.returncode == EXIT_BAD_INPUT
     assert "not a function of s" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_design_json_and_out(capsys, tmp_path):
+    problem = tmp_path / "simple.toml"
+    problem.write_text(SIMPLE)
+    out = tmp_path / "design.json"
+    code, stdout, _ = run(
+        capsys, "design", str(problem), "--loop", "main", "--controller", "pid", "--starts", "2",
+        "--json", "--out", str(out),
+    )  # fmt: skip
+    assert code == EXIT_OK
+    record = json.loads(stdout)
+    assert record["status"] == "certified" and record["method"] == "qft"
+    assert set(record["gains"]) == {"kp", "ki", "kd"}
+    assert record["certificate"]["passed"] is True
+    assert json.loads(out.read_text()) == record
+    # The written design is a design file: tuner verify reads it back and agrees.
+    assert run(capsys, "verify", str(problem), "--loop", "main", "--design", str(out))[0] == 0
+
+
+def test_design_infeasible_exits_1_with_a_diagnosis(capsys, tmp_path):
+    problem = tmp_path / "hard.toml"
+    # |S| <= 0.1 up to 10 rad/s needs loop gain >~ 10 there, |C S| <= 0.01 forbids it.
+    problem.write_text(
+        SIMPLE.replace(
+            "stability = 1.5",
+            "stability = 1.5\nsensitivity = { bound = 0.1, up_to = 10 }\ncontrol_effort = 0.01",
+        )
+    )
+    code, stdout, _ = run(
+        capsys, "design", str(problem), "--loop", "main", "--controller", "gain", "--starts", "2",
+        "--json",
+    )  # fmt: skip
+    assert code == EXIT_FAILED
+    record = json.loads(stdout)
+    assert record["status"] == "infeasible"
+    assert {item["spec"] for item in record["diagnosis"]} & {"sensitivity", "control_effort"}
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (["--controller", "foo"], "unknown controller structure"),
+        (["--zeros", "2"], "structure options need --controller"),
+        (["--controller", "lead-lag", "--zeros", "3", "--poles", "1"], "zeros <= poles"),
+        (["--prefilter", "third-order"], "unknown prefilter"),
+        (["--limit", "kd=3"], "GAIN=LOW:HIGH"),
+        (["--frequencies", "1,-2"], "positive and finite"),
+        (["--objective", "speed"], "unknown objective"),
+    ],
+)
+def test_design_bad_options_exit_2(capsys, tmp_path, options, message):
+    problem = tmp_path / "simple.toml"
+    problem.write_text(SIMPLE)
+    code, stdout, err = run(capsys, "design", str(problem), "--loop", "main", *options)
+    assert code == EXIT_BAD_INPUT
+    assert message in err
+    assert stdout == ""

@@ -27,7 +27,9 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     parser = _parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args.argv = argv  # the command as typed, for "regenerate with" lines
     try:
         return args.run(args)
     except TunerError as exc:
@@ -205,7 +207,7 @@ def _design(args: argparse.Namespace) -> int:
         if not args.json:
             _print_design(loop, record)
     if args.out is not None:
-        _write_designs(args.out, problem, documents, comparisons, len(loops) > 1)
+        _write_designs(args.out, problem, documents, comparisons, len(loops) > 1, args.argv)
     if args.json:
         output = documents[0] if len(documents) == 1 else documents
         if comparisons:
@@ -238,7 +240,11 @@ def _comparison_text(comparisons: list[dict[str, Any]]) -> str:
     return _text_table([{k: r.get(k) for k in columns} for r in rows])
 
 
-def _write_designs(out: Path, problem: Problem, documents, comparisons, several: bool) -> None:
+def _write_designs(
+    out: Path, problem: Problem, documents, comparisons, several: bool, command_line: list[str]
+) -> None:
+    from tuner import settings
+
     if not several and not comparisons:
         files.write_text(out, files.dumps(documents[0]))
         print(f"tuner: wrote {out}", file=sys.stderr)
@@ -247,23 +253,17 @@ def _write_designs(out: Path, problem: Problem, documents, comparisons, several:
         files.write_text(out / f"{document['loop']}.json", files.dumps(document))
     if comparisons:
         files.write_text(out / "comparison.json", files.dumps(comparisons))
-        command = " ".join(["tuner", *sys.argv[1:]]) if sys.argv[1:] else "tuner design ..."
+        command = " ".join(["tuner", *command_line])
         files.write_text(
             out / "README.md",
             f"# QFT designs for {problem.name}\n\nRegenerate with `{command}` "
             "(or `make demo`).\n\nEach designed controller beside the problem's reference "
             "designs, all scored alike: the independent certificate's margins (dB, positive = "
             "met) and the worst step-response indices over the corners and "
-            f"{settings_samples()} random plants.\n\n```\n{_comparison_text(comparisons)}\n```\n",
+            f"{settings.EVALUATE_RANDOM_SAMPLES} random plants.\n\n"
+            f"```\n{_comparison_text(comparisons)}\n```\n",
         )
     print(f"tuner: wrote {len(documents)} design(s) into {out}", file=sys.stderr)
-
-
-def settings_samples() -> int:
-    """Random plants the comparison scores besides the corners (the loops' default)."""
-    from tuner import settings
-
-    return settings.EVALUATE_RANDOM_SAMPLES
 
 
 def _structure_option(args: argparse.Namespace):

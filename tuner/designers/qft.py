@@ -392,7 +392,7 @@ def _build(
         else:
             log_wc = x[-1]
             terms.append(weight * log_wc)
-            nominal = freqresp_nominal(loop)
+            nominal = _nominal_coefficients(loop)
             constraints.append(_crossover_residual(nominal, c_num, c_den, ca.exp(log_wc)))
             lbg.append(np.zeros(1))
             ubg.append(np.zeros(1))
@@ -430,7 +430,7 @@ def _poly_add(a: Sequence, b: Sequence) -> list:
     return [p + q for p, q in zip(a, b, strict=True)]
 
 
-def freqresp_nominal(loop: Loop) -> tuple[np.ndarray, np.ndarray, float]:
+def _nominal_coefficients(loop: Loop) -> tuple[np.ndarray, np.ndarray, float]:
     """Nominal plant coefficients (Padé-free: |exp(-jw tau)| = 1 does not change |L0|)."""
     value = loop.plant.evaluate(loop.plant.nominal_sample())
     return value.num[0], value.den[0], float(np.atleast_1d(value.delay)[0])
@@ -515,7 +515,7 @@ def design(
     objective = objective or options.objective or Objective()
     limits = dict(limits or {})
     kind = prefilter or options.prefilter
-    _check_options(loop, structure, kind, objective, limits, starts, rounds)
+    _check_options(loop, structure, kind, limits, starts, rounds)
     model = controller_structure(structure)
     if kind is None:
         kinds = ["first-order", "second-order"] if loop.qft.tracking is not None else ["none"]
@@ -532,7 +532,7 @@ def design(
     return result
 
 
-def _check_options(loop, structure, kind, objective, limits, starts, rounds) -> None:
+def _check_options(loop, structure, kind, limits, starts, rounds) -> None:
     if kind is not None and kind not in PREFILTER_STRUCTURES:
         raise SpecError(
             "unknown prefilter structure", expected=f"one of {list(PREFILTER_STRUCTURES)}", got=kind
@@ -552,7 +552,6 @@ def _check_options(loop, structure, kind, objective, limits, starts, rounds) -> 
             raise SpecError(f"`{name} >= 1` must hold", expected="an integer", got=value)
     if not loop.qft.magnitudes and loop.qft.tracking is None:
         raise SpecError(f"loop {loop.name!r} has no [qft] specs to design for")
-    del objective
 
 
 def _design_with(
@@ -756,7 +755,7 @@ def _exchange(certificate: Certificate, design_set: _DesignSet, loop: Loop) -> b
 def _record(loop, structure, kind, objective, best, design_set, history, watch) -> Design:
     certificate = best.certificate
     status = Status.CERTIFIED if certificate.passed else Status.INFEASIBLE
-    hf = _hf_gain(structure, best.controller)
+    hf = _hf_gain(best.controller)
     info: dict[str, Any] = {
         "structure": structure.describe(),
         "prefilter_structure": kind,
@@ -777,7 +776,7 @@ def _record(loop, structure, kind, objective, best, design_set, history, watch) 
     )
 
 
-def _hf_gain(structure: ControllerStructure, controller: TF) -> float:
+def _hf_gain(controller: TF) -> float:
     """Leading-coefficient ratio: the gain as w -> inf (times w for the ideal PID's derivative)."""
     return controller.num[0] / controller.den[0]
 
