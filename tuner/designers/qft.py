@@ -521,14 +521,27 @@ def design(
         kinds = ["first-order", "second-order"] if loop.qft.tracking is not None else ["none"]
     else:
         kinds = [kind]
-    result = None
+    attempts = []
     for candidate_kind in kinds:
         result = _design_with(
             loop, model, structure, candidate_kind, objective, frequencies, limits, template,
             starts, seed, rounds,
         )  # fmt: skip
+        attempts.append(
+            {
+                "prefilter": candidate_kind,
+                "status": result.status,
+                "seconds": result.info["timings"]["total"],
+            }
+        )
         if result.status == Status.CERTIFIED:
             break
+    if len(attempts) > 1:
+        # The record's timings cover its own run; the attempts before it count in the total.
+        timings = {**result.info["timings"], "total": sum(a["seconds"] for a in attempts)}
+        info = {**result.info, "attempts": attempts, "timings": timings}
+        result = Design(result.controller, result.prefilter, result.method, result.loop,
+                        result.status, info)  # fmt: skip
     return result
 
 
