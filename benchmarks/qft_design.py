@@ -38,8 +38,11 @@ import datetime  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import platform  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
+from collections.abc import Iterator  # noqa: E402
+from contextlib import contextmanager  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
@@ -134,13 +137,60 @@ def design_summary(design: Design) -> dict[str, Any]:
     }
 
 
-def run_designer(loop: Loop, **options: Any) -> tuple[float, Design]:
-    """Wall time and record of one designer call (PID, first-order prefilter, hf-gain)."""
-    start = time.perf_counter()
-    design = qft.design(
-        loop, controller=ControllerStructure("pid"), prefilter="first-order", **options
-    )
-    return time.perf_counter() - start, design
+def run_designer(loop: Loop, **options: Any) -> tuple[float, Design, dict[str, Any]]:
+    """Wall time, record and IPOPT outcomes of one designer call (PID, first-order prefilter,
+    hf-gain)."""
+    with ipopt_outcomes() as calls:
+        start = time.perf_counter()
+        design = qft.design(
+            loop, controller=ControllerStructure("pid"), prefilter="first-order", **options
+        )
+        seconds = time.perf_counter() - start
+    return seconds, design, summarise_outcomes(calls)
+
+
+class _Recorded:
+    """An IPOPT solver that logs the return status and iterations of every call."""
+
+    def __init__(self, name: str, solver: Any, calls: list[tuple[str, str, int]]) -> None:
+        self._name, self._solver, self._calls = name, solver, calls
+
+    def __call__(self, **arguments: Any) -> Any:
+        solution = self._solver(**arguments)
+        stats = self._solver.stats()
+        self._calls.append((self._name, stats["return_status"], int(stats["iter_count"])))
+        return solution
+
+    def __getattr__(self, attribute: str) -> Any:
+        return getattr(self._solver, attribute)
+
+
+@contextmanager
+def ipopt_outcomes() -> Iterator[list[tuple[str, str, int]]]:
+    """Log every IPOPT solve the designer runs: (solver name, return status, iterations)."""
+    calls: list[tuple[str, str, int]] = []
+    original = casadi.nlpsol
+
+    def recording(name: str, *arguments: Any, **options: Any) -> _Recorded:
+        return _Recorded(name, original(name, *arguments, **options), calls)
+
+    casadi.nlpsol = recording
+    try:
+        yield calls
+    finally:
+        casadi.nlpsol = original
+
+
+def summarise_outcomes(calls: list[tuple[str, str, int]]) -> dict[str, Any]:
+    """Per ``solver: status``, the number of solves and their least and most iterations."""
+    summary: dict[str, Any] = {}
+    for name, status, iterations in calls:
+        entry = summary.setdefault(f"{name}: {status}", {"solves": 0, "iterations": []})
+        entry["solves"] += 1
+        entry["iterations"].append(iterations)
+    for entry in summary.values():
+        entry["iterations"] = [min(entry["iterations"]), max(entry["iterations"])]
+    return summary
 
 
 # --- 1. tuner's designer -----------------------------------------------------------------------
@@ -149,8 +199,13 @@ def run_designer(loop: Loop, **options: Any) -> tuple[float, Design]:
 def tuner_design(loop: Loop, repeat: int) -> dict[str, Any]:
     """The default designer, best wall time of ``repeat`` runs (the record of that run)."""
     runs = [run_designer(loop) for _ in range(repeat)]
-    seconds, design = min(runs, key=lambda run: run[0])
-    return {"seconds": seconds, "all_seconds": [run[0] for run in runs], **design_summary(design)}
+    seconds, design, ipopt = min(runs, key=lambda run: run[0])
+    return {
+        "seconds": seconds,
+        "all_seconds": [run[0] for run in runs],
+        **design_summary(design),
+        "ipopt": ipopt,
+    }
 
 
 # --- 2. the direct multi-model NLP -------------------------------------------------------------
@@ -172,8 +227,8 @@ def direct_design(loop: Loop, count: int) -> dict[str, Any]:
     """The same designer on every certificate plant and a dense grid, without exchange."""
     template = loop.plant.dense(settings.VERIFY_RANDOM_SAMPLES, settings.VERIFY_SEED)
     grid = direct_frequencies(loop, count)
-    seconds, design = run_designer(loop, template=template, frequencies=grid, rounds=1)
-    return {"seconds": seconds, "plants": len(template), **design_summary(design)}
+    seconds, design, ipopt = run_designer(loop, template=template, frequencies=grid, rounds=1)
+    return {"seconds": seconds, "plants": len(template), **design_summary(design), "ipopt": ipopt}
 
 
 # --- 3. the certificate-only global search -----------------------------------------------------
@@ -359,6 +414,7 @@ def manifest(args: argparse.Namespace, started: float, load_at_start: list) -> d
             },
             "spec_tolerance_db": settings.SPEC_TOL_DB,
         },
+        "source": source(),
         "versions": {
             "tuner": tuner.__version__,
             "python": platform.python_version(),
@@ -374,6 +430,14 @@ def manifest(args: argparse.Namespace, started: float, load_at_start: list) -> d
         },
         "total_seconds": time.perf_counter() - started,
     }
+
+
+def _source_text(source: dict[str, Any]) -> str:
+    commit = (source["commit"] or "unknown")[:10]
+    changes = source["tuner_uncommitted_changes"]
+    if changes is None:
+        return f"from {source['tuner_package']}, checkout at {commit}"
+    return f"at {commit}" + (" with uncommitted changes" if changes else "")
 
 
 def _num(value: float | None, digits: int = 4) -> str:
@@ -397,7 +461,7 @@ def markdown(result: dict[str, Any]) -> str:
         f"Regenerate: `{result['command']}` (date {result['date']}, search seed "
         f"{result['seeds']['search']}; {result['total_seconds']:.0f} s in all; load average "
         f"{result['machine']['load_average_at_start'][0]:.1f} at the start on "
-        f"{result['machine']['cpus']} CPUs).\n",
+        f"{result['machine']['cpus']} CPUs; tuner {_source_text(result['source'])}).\n",
         "PID `kp + ki/s + kd s` with prefilter `alpha/(s + alpha)`, least Kd, on each joint of "
         f"`{PROBLEM}`; every design judged by the full certificate (640 plants x 4000 "
         "frequencies). *tuner*: the default designer, best of "
@@ -457,17 +521,22 @@ def _findings(rows: list[dict[str, Any]]) -> list[str]:
     lines = []
     for r in rows:
         ratio = r["kd_ratio_tuner_over_search"]
-        if ratio is not None and ratio < 1:
-            verdict = "below"
+        if ratio is None:
+            verdict = "no certified search point to compare with"
+        elif ratio < 1:
+            verdict = "below the search"
+        elif r["kd_within_2_percent"]:
+            verdict = "within 2 % of the search"
         else:
-            verdict = "within 2 % of" if r["kd_within_2_percent"] else "**more than 2 % above**"
+            verdict = "**more than 2 % above** the search"
         speed = "under" if r["tuner_under_one_second"] else "**over**"
         s = r["search"]
-        search = (
-            "winner failed the full certificate, best certified member taken"
-            if s["winner_failed_full_certificate"]
-            else "winner passed the full certificate"
-        )
+        if s["kd"] is None:
+            search = "found no point that passes the full certificate"
+        elif s["winner_failed_full_certificate"]:
+            search = "winner failed the full certificate, best certified member taken"
+        else:
+            search = "winner passed the full certificate"
         bound = (
             f", at the search's lower Kd bound {BOUNDS[2][0]:g} (the optimum may be lower still)"
             if s["kd_at_search_bound"]
@@ -476,7 +545,7 @@ def _findings(rows: list[dict[str, Any]]) -> list[str]:
         spread = s["final_population"]["kd_spread"]
         spread_text = f"{_num(spread['min'])} to {_num(spread['max'])}" if spread else "none"
         lines.append(
-            f"- {r['loop']}: tuner Kd / search Kd = {_num(ratio, 4)} ({verdict} the search); "
+            f"- {r['loop']}: tuner Kd / search Kd = {_num(ratio, 4)} ({verdict}); "
             f"tuner {speed} one second ({r['tuner']['seconds']:.3f} s); search {search}{bound}; "
             f"{s['generations']} generations ({s['message'].rstrip('.')}), certified Kd of the "
             f"final population {spread_text}."
@@ -486,19 +555,43 @@ def _findings(rows: list[dict[str, Any]]) -> list[str]:
 
 
 def _time_limit_note(row: dict[str, Any]) -> list[str]:
-    """A warning when a direct-NLP solve ran past IPOPT's CPU-time limit (then its outcome
-    depends on the machine's speed and load, not only on the problem)."""
+    """The direct NLP's IPOPT outcomes, with a warning when a solve stopped at the CPU-time
+    limit (then the result depends on the machine's speed and load, not only on the problem)."""
+    outcomes = row["direct"]["ipopt"]
+    listed = "; ".join(
+        f"{key} x{entry['solves']} ({entry['iterations'][0]}-{entry['iterations'][1]} iterations)"
+        for key, entry in outcomes.items()
+    )
     limit = settings.QFT_IPOPT["ipopt.max_cpu_time"]
-    timings = row["direct"]["timings"]
-    per_start = timings.get("solve", 0.0) / settings.QFT_STARTS
-    prefilter = timings.get("prefilter", 0.0)
-    if max(per_start, prefilter) <= limit:
-        return []
-    return [
-        f"  - {row['loop']} direct: {per_start:.1f} s per start, prefilter stage "
-        f"{prefilter:.1f} s, against `ipopt.max_cpu_time` = {limit:g} s: these solves may stop "
-        "at the limit, so the direct result can change with machine speed and load."
-    ]
+    warning = (
+        f" Some solves stopped at `ipopt.max_cpu_time` = {limit:g} s: the direct result can "
+        "change with machine speed and load."
+        if any("CpuTime" in key for key in outcomes)
+        else ""
+    )
+    return [f"  - {row['loop']} direct, IPOPT: {listed}.{warning}"]
+
+
+def source() -> dict[str, Any]:
+    """Which tuner was measured: the checkout's commit, and whether tuner/ had local changes."""
+    package = Path(tuner.__file__).resolve().parent
+
+    def git(*arguments: str) -> str | None:
+        try:
+            done = subprocess.run(
+                ["git", "-C", str(ROOT), *arguments], capture_output=True, text=True, check=True
+            )
+        except (OSError, subprocess.CalledProcessError):
+            return None
+        return done.stdout.strip()
+
+    in_checkout = package == ROOT / "tuner"
+    status = git("status", "--porcelain", "--", "tuner") if in_checkout else None
+    return {
+        "commit": git("rev-parse", "HEAD"),
+        "tuner_package": str(package),
+        "tuner_uncommitted_changes": None if status is None else bool(status),
+    }
 
 
 def main(argv=None) -> int:

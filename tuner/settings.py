@@ -92,6 +92,17 @@ QFT_SEED = 11
 QFT_START_SPREAD = 1.0
 #: Certificate-driven exchange rounds (solve, certify, add the violations) at most.
 QFT_EXCHANGE_ROUNDS = 12
+#: Descent after the first certified design: ask for one better by this factor (0.7: 30 % less
+#: objective, e.g. Kd), halving the step (in log) whenever the certificate refuses, until the
+#: step is below the resolution, in at most this many attempts of at most this many rounds.
+QFT_DESCENT_FACTOR = 0.7
+QFT_DESCENT_RESOLUTION = 0.02
+QFT_DESCENT_STEPS = 8
+#: The descent's first, long step (a factor on the objective).
+QFT_DESCENT_FIRST = 1e-3
+QFT_DESCENT_ROUNDS = 3
+#: Starting points of each descent attempt: the best design so far and the first seeded ones.
+QFT_DESCENT_STARTS = 3
 #: Box on every controller/prefilter coefficient variable (they are optimised as logarithms).
 QFT_VALUE_RANGE = (1e-6, 1e6)
 #: Damping range of a second-order prefilter.
@@ -106,6 +117,8 @@ QFT_IPOPT = {
     "ipopt.acceptable_tol": 1e-6,
     "print_time": False,
 }
+#: IPOPT options of the descent's capped NLPs (often infeasible: fail fast).
+QFT_IPOPT_DESCENT = {**QFT_IPOPT, "ipopt.max_iter": 80, "ipopt.max_cpu_time": 0.5}
 
 # --- QFT templates and bounds (tuner.freq.templates, tuner.freq.bounds) -----------------------
 #: Template samples: a box grid with this many points per uncertain axis (fills the template).

@@ -205,12 +205,13 @@ def test_tracking_least_gain(prefilter):
 def test_tracking_lower_bound_reaching_0_db():
     # T_L = 1/(1 + s/2) reaches 0 dB at DC, where |F T| -> 1 too, so no fixed margin fits there.
     # Exactly: (1 + w^2/k^2)(1 + w^2/a^2) <= 1 + w^2/4 on [0, 2] (K = 1 is worst), i.e.
-    # 1/k^2 + 1/a^2 + w^2/(k^2 a^2) <= 1/4: k > 2 (a -> inf). Near DC the designer keeps half the
-    # room T_L leaves below 0 dB, |F T|^2 >= |T_L|, i.e. 1/k^2 + 1/a^2 <= 1/8: k >= 2 sqrt(2).
+    # 1/k^2 + 1/a^2 + w^2/(k^2 a^2) <= 1/4: k > 2 (a -> inf). Near DC the NLP keeps half the
+    # room T_L leaves below 0 dB, |F T|^2 >= |T_L|, i.e. 1/k^2 + 1/a^2 <= 1/8: k >= 2 sqrt(2);
+    # the certificate-judged descent then recovers the exact optimum within its resolution.
     loop = _integrator({"tracking": {"lower": "1/(1 + s/2)", "upper": "1", "up_to": 2.0}}, [1, 2])
     record = design(loop, controller=GAIN, prefilter="first-order")
     assert record.status == "certified"
-    assert _gain(record) == pytest.approx(2 * math.sqrt(2), rel=1e-3)
+    assert 2.0 < _gain(record) <= 2.0 * (1 + 2 * settings.QFT_DESCENT_RESOLUTION)
 
 
 # --- the paper's joints -------------------------------------------------------------------------

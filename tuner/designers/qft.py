@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -347,6 +347,7 @@ def _build(
     prefilter: _Structure | None,
     objective: Objective,
     limits: Mapping[str, tuple[float, float]],
+    cap: float | None = None,
 ) -> _Problem:
     nc = len(controller.names)
     nf = len(prefilter.names) if prefilter else 0
@@ -396,8 +397,15 @@ def _build(
             constraints.append(_crossover_residual(nominal, c_num, c_den, ca.exp(log_wc)))
             lbg.append(np.zeros(1))
             ubg.append(np.zeros(1))
+    if cap is not None:
+        # The descent: only designs better than the certified one so far.
+        constraints.append(sum(terms))
+        lbg.append(np.full(1, -np.inf))
+        ubg.append(np.full(1, cap))
     g = ca.vertcat(*constraints)
-    solver = ca.nlpsol("qft", "ipopt", {"x": x, "f": sum(terms), "g": g}, settings.QFT_IPOPT)
+    # A capped (descent) NLP is often infeasible: give up on it sooner.
+    options = settings.QFT_IPOPT if cap is None else settings.QFT_IPOPT_DESCENT
+    solver = ca.nlpsol("qft", "ipopt", {"x": x, "f": sum(terms), "g": g}, options)
 
     lbx = [math.log(b) for b in controller.lower] + (
         [math.log(b) for b in prefilter.lower] if prefilter else []
@@ -575,45 +583,91 @@ def _design_with(
     design_set = _initial_set(loop, frequencies, template)
     rng = np.random.default_rng(seed)
     guess = _initial_guess(loop, model, prefilter_model, structure)
-    seeded = initial = _initial_points(guess, starts, rng)
-    best: _Candidate | None = None
-    history = []
-    for round_number in range(1, rounds + 1):
-        with watch.stage("build"):
-            problem = _build(loop, design_set, model, prefilter_model, objective, limits)
-        with watch.stage("solve"):
-            candidates = [_solve(problem, x0, model, prefilter_model) for x0 in initial]
-            if initial is not seeded and not any(c.feasible for c in candidates):
-                # Failed warm starts do not make the NLP infeasible: try the seeded starts too.
-                candidates += [_solve(problem, x0, model, prefilter_model) for x0 in seeded]
-        # Feasible solutions by objective; if there is none, the least violation (for diagnosis).
-        candidates.sort(key=lambda c: (not c.feasible, c.objective if c.feasible else c.violation))
-        chosen = candidates[0]
-        if prefilter_model is not None and chosen.feasible:
-            with watch.stage("prefilter"):
-                chosen = _least_bandwidth_prefilter(loop, design_set, chosen, prefilter_model)
-        with watch.stage("certificate"):
-            chosen.certificate = verify(loop, Design(chosen.controller, chosen.prefilter))
-        history.append(
-            {
-                "round": round_number,
-                "frequencies": len(design_set.frequencies),
-                "samples": len(design_set.samples),
-                "objective": chosen.objective,
-                "nlp_feasible": chosen.feasible,
-                "certified": chosen.certificate.passed,
-            }
-        )
-        if best is None or _better(chosen, best):
-            best = chosen
-        if chosen.certificate.passed or not chosen.feasible:
-            # Certified; or the NLP has no feasible point, which more constraints cannot cure.
+    seeded = _initial_points(guess, starts, rng)
+    search = _Search(loop, design_set, model, prefilter_model, objective, limits, seeded, watch)
+    best = search.rounds(rounds, seeded, cap=None)
+    # Descent: a local optimum of the NLP is not the least objective; ask for a design better by
+    # a factor, from the best one and the seeded starts, and keep it if the certificate agrees.
+    # The first step is a long one: where the optimum is degenerate (a PID whose best Kd is 0)
+    # it lands near the floor at once; elsewhere it fails cheaply and the steps shrink.
+    steps = [-math.log(settings.QFT_DESCENT_FIRST), -math.log(settings.QFT_DESCENT_FACTOR)]
+    step = steps.pop(0)
+    for _ in range(settings.QFT_DESCENT_STEPS if best.certificate.passed else 0):
+        if step < math.log(1 + settings.QFT_DESCENT_RESOLUTION):
             break
-        if not _exchange(chosen.certificate, design_set, loop):
-            break
-        # Warm start from this round's solutions: the design set only grew.
-        initial = [c.x for c in candidates if c.feasible][: max(2, starts // 2)] or initial
-    return _record(loop, structure, kind, objective, best, design_set, history, watch)
+        starts_here = [best.x, *seeded[: settings.QFT_DESCENT_STARTS - 1]]
+        found = search.rounds(settings.QFT_DESCENT_ROUNDS, starts_here, best.objective - step)
+        if found.certificate.passed and found.objective < best.objective:
+            best = found
+        else:
+            step = steps.pop(0) if steps else step / 2
+    return _record(loop, structure, kind, objective, best, design_set, search.history, watch)
+
+
+@dataclass
+class _Search:
+    """Solve-certify-exchange rounds on one growing design set."""
+
+    loop: Loop
+    design_set: _DesignSet
+    model: _Structure
+    prefilter_model: _Structure | None
+    objective: Objective
+    limits: Mapping[str, tuple[float, float]]
+    seeded: list[np.ndarray]
+    watch: Stopwatch
+    history: list[dict[str, Any]] = field(default_factory=list)
+
+    def rounds(self, rounds: int, initial: list[np.ndarray], cap: float | None) -> _Candidate:
+        """Up to ``rounds`` rounds from ``initial``; the best candidate (certified if any)."""
+        best: _Candidate | None = None
+        watch, design_set = self.watch, self.design_set
+        for _ in range(rounds):
+            with watch.stage("build"):
+                problem = _build(self.loop, design_set, self.model, self.prefilter_model,
+                                 self.objective, self.limits, cap)  # fmt: skip
+            with watch.stage("solve"):
+                candidates = [self._solve(problem, x0) for x0 in initial]
+                if initial is not self.seeded and not any(c.feasible for c in candidates):
+                    # Failed warm starts do not make the NLP infeasible: try the seeded starts.
+                    candidates += [self._solve(problem, x0) for x0 in self.seeded]
+            # Feasible solutions by objective; else the least violation (for the diagnosis).
+            candidates.sort(
+                key=lambda c: (not c.feasible, c.objective if c.feasible else c.violation)
+            )
+            chosen = candidates[0]
+            if self.prefilter_model is not None and chosen.feasible:
+                with watch.stage("prefilter"):
+                    chosen = _least_bandwidth_prefilter(
+                        self.loop, design_set, chosen, self.prefilter_model
+                    )
+            with watch.stage("certificate"):
+                chosen.certificate = verify(self.loop, Design(chosen.controller, chosen.prefilter))
+            self.history.append(
+                {
+                    "round": len(self.history) + 1,
+                    "objective_cap": cap,
+                    "frequencies": len(design_set.frequencies),
+                    "samples": len(design_set.samples),
+                    "objective": chosen.objective,
+                    "nlp_feasible": chosen.feasible,
+                    "certified": chosen.certificate.passed,
+                }
+            )
+            if best is None or _better(chosen, best):
+                best = chosen
+            if chosen.certificate.passed or not chosen.feasible:
+                # Certified; or the NLP has no feasible point, which more constraints cannot cure.
+                break
+            if not _exchange(chosen.certificate, design_set, self.loop):
+                break
+            # Warm start from this round's solutions: the design set only grew.
+            initial = [c.x for c in candidates if c.feasible][: max(2, len(self.seeded) // 2)]
+            initial = initial or self.seeded
+        return best
+
+    def _solve(self, problem: _Problem, x0: np.ndarray) -> _Candidate:
+        return _solve(problem, x0, self.model, self.prefilter_model)
 
 
 def _better(a: _Candidate, b: _Candidate) -> bool:
