@@ -10,7 +10,7 @@ ways, and every result is judged by the same independent certificate (``tuner.ve
 2. **direct**: the same designer call with the template set to *all* the certificate's plant
    samples (``loop.plant.dense(VERIFY_RANDOM_SAMPLES, VERIFY_SEED)``), a dense design grid
    (``--direct-frequencies`` log-spaced points over the designer's default range, plus the
-   specs' band edges in it) and ``rounds=1``: the brute-force multi-model NLP. Run once.
+   specs' band edges in it), ``rounds=1`` and no descent: the brute-force multi-model NLP.
 3. **search**: ``scipy.optimize.differential_evolution`` over the logarithms of kp, ki, kd and the
    prefilter pole alpha, using only the certificate (a cheaper one during the search), seeded.
    Energy: ``log kd`` if certified; ``10 + log(kd_max) + violation dB`` if stable but a spec is
@@ -227,7 +227,9 @@ def direct_design(loop: Loop, count: int) -> dict[str, Any]:
     """The same designer on every certificate plant and a dense grid, without exchange."""
     template = loop.plant.dense(settings.VERIFY_RANDOM_SAMPLES, settings.VERIFY_SEED)
     grid = direct_frequencies(loop, count)
-    seconds, design, ipopt = run_designer(loop, template=template, frequencies=grid, rounds=1)
+    seconds, design, ipopt = run_designer(
+        loop, template=template, frequencies=grid, rounds=1, descend=False
+    )
     return {"seconds": seconds, "plants": len(template), **design_summary(design), "ipopt": ipopt}
 
 

@@ -13,6 +13,10 @@ The optimiser is never trusted: each candidate goes to :func:`tuner.verify.verif
 frequencies and plants where it fails join the design set and the NLP is solved again, until the
 certificate passes or the rounds run out. Then the prefilter of least bandwidth that keeps
 ``|F T|`` inside the tracking band is solved for with the controller fixed, and certified again.
+
+A local optimum of the NLP is not the least objective, so the designer then descends: it asks the
+NLP (with an objective cap) for a design better by a factor, and keeps it only if the certificate
+passes it; the step shrinks whenever the certificate refuses.
 """
 
 from __future__ import annotations
@@ -487,6 +491,7 @@ def design(
     starts: int = settings.QFT_STARTS,
     seed: int = settings.QFT_SEED,
     rounds: int = settings.QFT_EXCHANGE_ROUNDS,
+    descend: bool = True,
 ) -> Design:
     """Shape a fixed-structure controller (and prefilter) for ``loop`` the QFT way, certified.
 
@@ -511,6 +516,8 @@ def design(
         Seeded multi-start.
     rounds
         At most this many solve-certify-exchange rounds.
+    descend
+        Whether to descend past the first certified design (see the module docstring).
 
     Returns
     -------
@@ -533,7 +540,7 @@ def design(
     for candidate_kind in kinds:
         result = _design_with(
             loop, model, structure, candidate_kind, objective, frequencies, limits, template,
-            starts, seed, rounds,
+            starts, seed, rounds, descend,
         )  # fmt: skip
         attempts.append(
             {
@@ -576,8 +583,9 @@ def _check_options(loop, structure, kind, limits, starts, rounds) -> None:
 
 
 def _design_with(
-    loop, model, structure, kind, objective, frequencies, limits, template, starts, seed, rounds
-) -> Design:
+    loop, model, structure, kind, objective, frequencies, limits, template, starts, seed, rounds,
+    descend,
+) -> Design:  # fmt: skip
     watch = Stopwatch()
     prefilter_model = prefilter_structure(kind)
     design_set = _initial_set(loop, frequencies, template)
@@ -592,7 +600,7 @@ def _design_with(
     # it lands near the floor at once; elsewhere it fails cheaply and the steps shrink.
     steps = [-math.log(settings.QFT_DESCENT_FIRST), -math.log(settings.QFT_DESCENT_FACTOR)]
     step = steps.pop(0)
-    for _ in range(settings.QFT_DESCENT_STEPS if best.certificate.passed else 0):
+    for _ in range(settings.QFT_DESCENT_STEPS if descend and best.certificate.passed else 0):
         if step < math.log(1 + settings.QFT_DESCENT_RESOLUTION):
             break
         starts_here = [best.x, *seeded[: settings.QFT_DESCENT_STARTS - 1]]
