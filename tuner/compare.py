@@ -48,7 +48,7 @@ def row(loop: Loop, name: str, design: Design) -> dict[str, Any]:
         "status": design.status,
         "gains": gains_of(design),
         # |C(jw)| ~ hf_gain * w^(-relative_degree) as w -> inf (for a PID: kd, degree -1).
-        "hf_gain": c.num[0] / c.den[0],
+        "hf_gain": c.high_frequency_gain,
         "relative_degree": len(c.den) - len(c.num),
         "certified": certificate.passed,
         "stable": certificate.stability.passed,

@@ -32,6 +32,7 @@ import numpy as np
 from tuner import settings
 from tuner.designers.base import Status, Stopwatch, diagnosis
 from tuner.errors import SpecError
+from tuner.freq.grid import crossovers
 from tuner.freq.loops import rational_plant
 from tuner.freq.response import freqresp
 from tuner.spec.design import TF, Design
@@ -164,14 +165,17 @@ def _numeric(structure: _Structure, values: np.ndarray) -> TF:
 # --- complex arithmetic on (re, im) pairs of casadi expressions --------------------------------
 
 
-def _at_jw(coefficients: Sequence, w: float) -> tuple:
-    """Value of a polynomial at s = jw: ``sum c_k (jw)^(n-k)`` as (re, im)."""
+def _at_jw(coefficients: Sequence, w) -> tuple:
+    """Value of a polynomial at s = jw as (re, im), for a numeric or a symbolic w.
+
+    ``(jw)^p = w^p j^p`` with ``j^p`` cycling through 1, j, -1, -j: exact, no complex powers.
+    """
     n = len(coefficients) - 1
     re, im = 0.0, 0.0
     for k, c in enumerate(coefficients):
-        power = (1j * w) ** (n - k)
-        re = re + c * power.real
-        im = im + c * power.imag
+        p = n - k
+        term = c * w**p
+        re, im = [(re + term, im), (re, im + term), (re - term, im), (re, im - term)][p % 4]
     return re, im
 
 
@@ -248,9 +252,8 @@ def _reference_frequency(loop: Loop) -> float:
 def _nominal_crossover_guess(loop: Loop) -> float:
     """Where |P0(jw)| = 1, or 1 rad/s: a reference frequency for a loop without band edges."""
     w = np.logspace(-4, 5, 901)
-    mag = np.abs(freqresp(loop.plant.evaluate(loop.plant.nominal_sample()), w))[0]
-    crossing = np.flatnonzero((mag[:-1] >= 1) & (mag[1:] < 1))
-    return float(w[crossing[-1]]) if crossing.size else 1.0
+    wc = crossovers(freqresp(loop.plant.evaluate(loop.plant.nominal_sample()), w), w)[0]
+    return float(wc) if math.isfinite(wc) else 1.0
 
 
 # --- the NLP ---------------------------------------------------------------------------------
@@ -451,17 +454,11 @@ def _nominal_coefficients(loop: Loop) -> tuple[np.ndarray, np.ndarray, float]:
 def _crossover_residual(nominal, c_num, c_den, wc) -> ca.SX:
     """``log|L0(j wc)|^2``: zero at the gain crossover (wc symbolic)."""
     p_num, p_den, _ = nominal
-    parts = []
-    for coefficients in (p_num.tolist(), p_den.tolist(), c_num, c_den):
-        n = len(coefficients) - 1
-        re, im = 0.0, 0.0
-        for k, c in enumerate(coefficients):
-            p = n - k
-            # (j wc)^p = wc^p * j^p, with j^p cycling through 1, j, -1, -j.
-            term = c * wc**p
-            re, im = [(re + term, im), (re, im + term), (re - term, im), (re, im - term)][p % 4]
-        parts.append(re * re + im * im)
-    return ca.log(parts[0]) - ca.log(parts[1]) + ca.log(parts[2]) - ca.log(parts[3])
+    parts = [
+        _at_jw(coefficients, wc) for coefficients in (p_num.tolist(), p_den.tolist(), c_num, c_den)
+    ]
+    logs = [ca.log(re * re + im * im) for re, im in parts]
+    return logs[0] - logs[1] + logs[2] - logs[3]
 
 
 # --- the designer ----------------------------------------------------------------------------
@@ -830,7 +827,7 @@ def _exchange(certificate: Certificate, design_set: _DesignSet, loop: Loop) -> b
 def _record(loop, structure, kind, objective, best, design_set, history, watch) -> Design:
     certificate = best.certificate
     status = Status.CERTIFIED if certificate.passed else Status.INFEASIBLE
-    hf = _hf_gain(best.controller)
+    hf = best.controller.high_frequency_gain
     info: dict[str, Any] = {
         "structure": structure.describe(),
         "prefilter_structure": kind,
@@ -849,11 +846,6 @@ def _record(loop, structure, kind, objective, best, design_set, history, watch) 
     return Design(
         best.controller, best.prefilter, method="qft", loop=loop.name, status=str(status), info=info
     )
-
-
-def _hf_gain(controller: TF) -> float:
-    """Leading-coefficient ratio: the gain as w -> inf (times w for the ideal PID's derivative)."""
-    return controller.num[0] / controller.den[0]
 
 
 def _gains(structure: ControllerStructure, candidate: _Candidate) -> dict[str, float]:

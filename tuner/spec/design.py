@@ -42,6 +42,12 @@ class TF:
         """Whether the numerator degree does not exceed the denominator degree."""
         return len(self.num) <= len(self.den)
 
+    @property
+    def high_frequency_gain(self) -> float:
+        """``lim |G(jw)| w^r`` as w -> inf, r the relative degree: the leading-coefficient ratio
+        (for an ideal PID, Kd)."""
+        return self.num[0] / self.den[0]
+
     def rational(self) -> Rational:
         """One-row coefficient batch, for use with plant batches."""
         return Rational(np.array([self.num]), np.array([self.den]), np.zeros(1))
