@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import tuner
-from tuner import api
+from tuner import api, settings
 from tuner.cli import EXIT_BAD_INPUT, main
 from tuner.errors import SpecError
 from tuner.spec.specs import ControllerStructure
@@ -51,7 +51,11 @@ def test_full_path_in_code_alone():
     # The designer's claim is re-checked here by the independent certificate.
     certificate = api.verify(loop, record)
     assert certificate.passed
-    assert all(s.margin_db >= 0 for s in certificate.specs if s.passed is not None)
+    # Passed: no spec misses by more than the certificate's tolerance (a least-Kd design lies on
+    # its bounds).
+    assert all(
+        s.margin_db >= -settings.SPEC_TOL_DB for s in certificate.specs if s.passed is not None
+    )
     scores = api.evaluate(loop, record)
     assert bool(scores.corners.stable.all()) and len(scores.corners.samples) == 4
     row = api.record(loop, record, "ours")

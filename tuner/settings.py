@@ -104,12 +104,11 @@ QFT_START_DECADES = 2.0
 QFT_START_ZERO_SHARE = 0.25
 #: Certificate-driven exchange rounds (solve, certify, add the violations) at most.
 QFT_EXCHANGE_ROUNDS = 12
-#: Descent after the multi-start's best certified design: ask for one better by this fraction of
-#: the objective (e.g. Kd), doubling the step after each success, stopping at the first design
-#: the certificate refuses; at most this many steps of at most this many exchange rounds.
-QFT_DESCENT_RESOLUTION = 0.02
-QFT_DESCENT_STEPS = 8
-QFT_DESCENT_ROUNDS = 3
+#: Exchange rounds of the exact (margin-free) solve from the multi-start's certified design.
+QFT_EXACT_ROUNDS = 4
+#: A start that ends feasible within this of the objective's floor over the variable box (its
+#: least value, e.g. Kd at its lower bound) ends the multi-start: no other start can do better.
+QFT_FLOOR_TOL = 1e-9
 #: Box on every controller/prefilter coefficient variable (optimised as logarithms, except the
 #: zero-allowed ones, which range over [0, high]).
 QFT_VALUE_RANGE = (1e-6, 1e6)
@@ -130,8 +129,6 @@ QFT_IPOPT = {
     "print_time": False,
     "show_eval_warnings": False,
 }
-#: IPOPT options of the descent's capped NLPs (often infeasible: fail fast).
-QFT_IPOPT_DESCENT = {**QFT_IPOPT, "ipopt.max_iter": 80, "ipopt.max_cpu_time": 0.5}
 #: Starts of an exchange round after the first: the previous round's best feasible solutions.
 QFT_WARM_STARTS = 3
 #: Starts handed to IPOPT in a round where the SQP found no feasible point from any start.
@@ -147,6 +144,12 @@ QFT_SQP = {
     "qpsol_options": {"printLevel": "none", "error_on_fail": False},
     # A start that has not converged by then rarely ends anywhere better than the others.
     "max_iter": 25,
+    # The NLP is not convex: with the Lagrangian Hessian as it is, many starts stop after one
+    # step (the search direction too small). Clipping its negative eigenvalues, and a longer
+    # line search, find the same or better optima from every start of the paper's joints
+    # (PID, PID with filter, lead-lag; measured over the eight screened starts).
+    "convexify_strategy": "eigen-clip",
+    "max_iter_ls": 5,
     "tol_pr": 1e-9,
     "tol_du": 1e-9,
     # Unexpanded: expanding to SX makes each solve faster but costs more to build than a

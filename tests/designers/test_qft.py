@@ -10,10 +10,12 @@ P = K/s, where every closed-loop magnitude is monotone in w and K:
 
     L = K k/s,  S = s/(s + K k),  T = K k/(s + K k),  P S = K/(s + K k),  C S = k s/(s + K k).
 
-The designer tightens every bound by ``settings.QFT_MARGIN_DB`` = m dB: it imposes
-``|X| <= W rho`` (and ``|F T| >= c/rho`` for a lower bound) with ``rho = 10^(-m/20)``, so its least
-k is the exact least k of the bound ``W rho`` -- not of ``W`` -- and the certificate, which checks
-``W`` itself, passes with the slack ``1/rho`` in hand.
+While it searches, the designer tightens every bound by ``settings.QFT_MARGIN_DB`` = m dB: it
+imposes ``|X| <= W rho`` (and ``|F T| >= c/rho`` for a lower bound) with ``rho = 10^(-m/20)``.
+Once a design is certified it solves the exact problem (``rho = 1``) from there, and keeps that
+design if the certificate passes it. So its least k is the exact least k of the bound ``W`` itself
+(to the solver's tolerance, which the certificate's SPEC_TOL_DB covers), and with
+``descend=False`` the exact least k of the tightened bound ``W rho``.
 """
 
 from __future__ import annotations
@@ -85,29 +87,35 @@ def _k_sensitivity(bound: float, w_b: float) -> float:
     return w_b * math.sqrt(1 - bound**2) / bound
 
 
-def test_sensitivity_least_gain_is_the_tightened_bound():
+@pytest.mark.parametrize("descend", [True, False])
+def test_sensitivity_least_gain(descend):
     W, w_b = 0.5, 2.0
-    record = design(_integrator({"sensitivity": {"bound": W, "up_to": w_b}}), controller=GAIN)
+    loop = _integrator({"sensitivity": {"bound": W, "up_to": w_b}})
+    record = design(loop, controller=GAIN, descend=descend)
     assert record.status == "certified"
     k = _gain(record)
     # The binding point is w_b, which is a design frequency (band edges are), so the least k is
-    # the exact one for the bound W rho: k(W rho)/k(W) = 1.00307 here (about
-    # 1 + m ln(10)/20/(1 - W^2)), the tolerance the margin implies.
-    assert k > _k_sensitivity(W, w_b)
-    assert k == pytest.approx(_k_sensitivity(W * RHO, w_b), rel=1e-6)
+    # exact: for W itself, or without the exact solve for the tightened bound W rho, whose k is
+    # larger by k(W rho)/k(W) = 1.00307 here (about 1 + m ln(10)/20/(1 - W^2)).
+    assert k == pytest.approx(_k_sensitivity(W if descend else W * RHO, w_b), rel=1e-6)
 
 
-def test_input_disturbance_least_gain_is_the_tightened_bound():
+@pytest.mark.parametrize("descend", [True, False])
+def test_input_disturbance_least_gain(descend):
     W = 0.25
-    record = design(_integrator({"input_disturbance": W}), controller=GAIN)
+    record = design(_integrator({"input_disturbance": W}), controller=GAIN, descend=descend)
     assert record.status == "certified"
     k = _gain(record)
     # |P S| = 1/sqrt(w^2 + k^2) is largest as w -> 0: |P S| <= W for all w iff k >= 1/W. The
     # designer imposes W rho down to its lowest design frequency w0 (two decades below the plant's
     # unit-gain frequency, 1 rad/s: w0 = 0.01), so k = sqrt(1/(W rho)^2 - w0^2), within
-    # w0^2 W^2/2 = 3e-6 (relative) of 1/(W rho).
-    assert 1 / W < k <= 1 / (W * RHO)
-    assert k == pytest.approx(1 / (W * RHO), rel=1e-5)
+    # w0^2 W^2/2 = 3e-6 (relative) of 1/(W rho). The exact solve (rho = 1) then gives 1/W, as
+    # closely as the certificate's tolerance allows below w0, where the exchange adds frequencies.
+    if descend:
+        assert k == pytest.approx(1 / W, rel=1e-6)
+    else:
+        assert 1 / W < k <= 1 / (W * RHO)
+        assert k == pytest.approx(1 / (W * RHO), rel=1e-5)
 
 
 @pytest.mark.parametrize("cap", [3.5, 3.45])
@@ -122,7 +130,7 @@ def test_control_effort_caps_the_gain(cap):
     if cap >= _k_sensitivity(W, w_b):
         assert record.status == "certified"
         k = _gain(record)
-        assert k == pytest.approx(_k_sensitivity(W * RHO, w_b), rel=1e-6)
+        assert k == pytest.approx(_k_sensitivity(W, w_b), rel=1e-6)
         assert k <= cap
     else:
         assert record.status == "infeasible"
@@ -145,9 +153,8 @@ def test_stability_and_disturbance_feasible_interval():
     loop = _integrator(STABILITY_AND_DISTURBANCE)
     least = design(loop, controller=GAIN)
     assert least.status == "certified"
-    # The least k is the tightened disturbance bound 1/(0.1 rho), less w0^2/(2 k^2) = 5e-5 with
-    # w0 = 0.1 (two decades below the band edge 10: see the input-disturbance case).
-    assert _gain(least) == pytest.approx(1 / (0.1 * RHO), rel=1e-4)
+    # The least k is the disturbance bound 1/0.1 (see the input-disturbance case).
+    assert _gain(least) == pytest.approx(1 / 0.1, rel=1e-6)
     # A lower limit on k moves the least k up to it, while it is below the tightened upper end of
     # the interval (13.249) ...
     pushed = design(loop, controller=GAIN, limits={"k": (13.2, 1e3)})
@@ -192,10 +199,8 @@ def test_tracking_least_gain(prefilter):
     record = design(loop, controller=GAIN, prefilter=prefilter)
     assert record.status == "certified"
     k = _gain(record)
-    # Tightened, the lower bound is c/rho; without a prefilter (F = 1, the a -> inf limit) the
-    # least k is the same.
-    assert k > _k_tracking(c, w_b)
-    assert k == pytest.approx(_k_tracking(c / RHO, w_b), rel=1e-6)
+    # The least k, with a prefilter (as a -> inf) or without (F = 1, the limit).
+    assert k == pytest.approx(_k_tracking(c, w_b), rel=1e-6)
     if prefilter == "none":
         assert record.prefilter is None
     else:
@@ -208,11 +213,11 @@ def test_tracking_lower_bound_reaching_0_db():
     # Exactly: (1 + w^2/k^2)(1 + w^2/a^2) <= 1 + w^2/4 on [0, 2] (K = 1 is worst), i.e.
     # 1/k^2 + 1/a^2 + w^2/(k^2 a^2) <= 1/4: k > 2 (a -> inf). Near DC the NLP keeps half the
     # room T_L leaves below 0 dB, |F T|^2 >= |T_L|, i.e. 1/k^2 + 1/a^2 <= 1/8: k >= 2 sqrt(2);
-    # the certificate-judged descent then recovers the exact optimum within its resolution.
+    # the exact solve then takes k to 2 (with a large).
     loop = _integrator({"tracking": {"lower": "1/(1 + s/2)", "upper": "1", "up_to": 2.0}}, [1, 2])
     record = design(loop, controller=GAIN, prefilter="first-order")
     assert record.status == "certified"
-    assert 2.0 < _gain(record) <= 2.0 * (1 + 2 * settings.QFT_DESCENT_RESOLUTION)
+    assert _gain(record) == pytest.approx(2.0, rel=1e-4)
 
 
 # --- the paper's joints -------------------------------------------------------------------------

@@ -20,10 +20,12 @@ certificate passes or the rounds run out. The prefilter of least bandwidth that 
 inside the tracking band is then found with the controller fixed (in closed form for a first-order
 prefilter), and certified again.
 
-A local optimum of the NLP is not surely the least objective, so the designer then descends: it
-asks the NLP (with an objective cap) for a design better by a step, and keeps it only if the
-certificate passes it; the step doubles after a success and halves after a refusal, down to a
-resolution.
+Every bound is tightened by a design margin (``QFT_MARGIN_DB``), so that a solution on the grid
+of design frequencies has room for the peaks between them. The QFT optimum lies on the bounds
+themselves, though, so once a design is certified the designer solves the exact problem (no
+margin) from it, with exchange rounds of its own, and keeps that design if the certificate passes
+it. Until then candidates are judged by a lighter certificate (fewer plants, a coarser grid); only
+the design returned is judged by the full one, and if it fails there, the exchange goes on.
 """
 
 from __future__ import annotations
@@ -320,18 +322,18 @@ def _nominal_crossover_guess(loop: Loop) -> float:
 class _Problem:
     """One NLP over the controller (and prefilter) variables for the current design set.
 
-    Its last constraint is the objective, bounded above by the descent's cap (``+inf``: none),
-    so one built problem serves every solve on its design set.
+    The constraint bounds come in two sets, by design margin (dB): the design margin
+    ``QFT_MARGIN_DB`` and 0 (the exact bounds); one built problem serves both.
     """
 
     nlp: dict
-    lbg: np.ndarray
-    ubg: np.ndarray
+    bounds: dict[float, tuple[np.ndarray, np.ndarray]]  # margin (dB) -> (lbg, ubg)
     lbx: np.ndarray
     ubx: np.ndarray
     n_controller: int
-    _solvers: dict = field(default_factory=dict)
-    _constraints: Any = None  # the constraints as one expanded function of x (built once)
+    derivatives: dict  # the SQP's jac_fg and hess_lag (see _derivatives)
+    _ipopt: Any = None
+    _constraints: Any = None  # constraints and objective as one expanded function of x
     _screens: dict = field(default_factory=dict)  # point count -> it, mapped over that many
 
     def padded(self, points: np.ndarray) -> np.ndarray:
@@ -344,28 +346,28 @@ class _Problem:
         return np.concatenate([points, np.full((*points.shape[:-1], missing), middle)], axis=-1)
 
     def screen(self, points: np.ndarray) -> np.ndarray:
-        """Every constraint (objective last) at many points at once, shape ``(constraints,
-        points)``: the NLP's own functions, expanded and mapped, evaluated numerically."""
+        """Every constraint and, last, the objective at many points at once, shape
+        ``(constraints + 1, points)``: the NLP's own functions, expanded and mapped."""
         count = len(points)
         if count not in self._screens:
             if self._constraints is None:
-                self._constraints = ca.Function("g", [self.nlp["x"]], [self.nlp["g"]]).expand()
+                outputs = ca.vertcat(self.nlp["g"], self.nlp["f"])
+                self._constraints = ca.Function("g", [self.nlp["x"]], [outputs]).expand()
             self._screens[count] = self._constraints.map(count)
         return np.array(self._screens[count](self.padded(points).T))
 
-    def solver(self, method: str, capped: bool):
-        """``sqp`` or ``ipopt`` on this NLP (built on first use). A capped (descent) solve is
-        often infeasible: IPOPT gives up on it sooner."""
-        key = (method, capped)
-        if key not in self._solvers:
-            if method == "sqp":
-                with _c_stdout_silenced():
-                    solver = ca.nlpsol("qft_sqp", "sqpmethod", self.nlp, settings.QFT_SQP)
-                self._solvers[key] = solver
-            else:
-                options = settings.QFT_IPOPT_DESCENT if capped else settings.QFT_IPOPT
-                self._solvers[key] = ca.nlpsol("qft_ipopt", "ipopt", self.nlp, options)
-        return self._solvers[key]
+    def solver(self, method: str):
+        """``sqp`` or ``ipopt`` on this NLP. The SQP is built afresh for every solve (about a
+        millisecond, its derivatives being given): qpOASES starts each QP from the working set
+        of the last, so a reused SQP ends where the solves before it led, not where its own start
+        does. IPOPT keeps no such state and is built once."""
+        if method == "sqp":
+            with _c_stdout_silenced():
+                options = {**settings.QFT_SQP, **self.derivatives}
+                return ca.nlpsol("qft_sqp", "sqpmethod", self.nlp, options)
+        if self._ipopt is None:
+            self._ipopt = ca.nlpsol("qft_ipopt", "ipopt", self.nlp, settings.QFT_IPOPT)
+        return self._ipopt
 
 
 @contextmanager
@@ -421,14 +423,14 @@ def _point_function(controller: _Structure, prefilter: _Structure | None, n: int
     return ca.Function("point", [x, data], [outputs])
 
 
-def _spec_rows(loop: Loop, w: np.ndarray, p_values: np.ndarray):
+def _spec_rows(loop: Loop, w: np.ndarray, p_values: np.ndarray, margin_db: float):
     """Which point quantities every spec bounds, and the bounds: indices into the column-major
     ``(4, points)`` output of the mapped point function, lower and upper bounds.
 
     Point ``i * W + k`` is template plant ``i`` at design frequency ``k``. Every bound is
-    tightened by the design margin.
+    tightened by ``margin_db``.
     """
-    margin = 2 * settings.QFT_MARGIN_DB / 20 * _LN10
+    margin = 2 * margin_db / 20 * _LN10
     plants = p_values.shape[0]
     point = np.arange(plants * w.size)
     index, lower, upper = [], [], []
@@ -452,13 +454,13 @@ def _spec_rows(loop: Loop, w: np.ndarray, p_values: np.ndarray):
             add(_LOG_CS, spec.band, -np.inf, limit)
     tracking = loop.qft.tracking
     if tracking is not None:
-        lo, hi = _tracking_limits(tracking, w)
+        lo, hi = _tracking_limits(tracking, w, margin_db)
         add(_LOG_FT, tracking.band, np.tile(lo, plants), np.tile(hi, plants))
     return (np.concatenate(index), np.concatenate(lower), np.concatenate(upper))
 
 
-def _tracking_limits(tracking, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``log|T_L|^2`` and ``log|T_U|^2`` at ``w``, tightened by the design margin.
+def _tracking_limits(tracking, w: np.ndarray, margin_db: float) -> tuple[np.ndarray, np.ndarray]:
+    """``log|T_L|^2`` and ``log|T_U|^2`` at ``w``, tightened by ``margin_db``.
 
     The upper margin shrinks towards low frequencies: an integrating loop has ``|F T| -> 1`` as
     w -> 0, and so does a typical ``T_U``, so no fixed margin could be kept there; half of the
@@ -466,7 +468,6 @@ def _tracking_limits(tracking, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     for a ``T_L`` that approaches 0 dB. Neither takes more than half the band, so the tightened
     band is never empty (IPOPT rejects ``lbg > ubg``).
     """
-    margin_db = settings.QFT_MARGIN_DB
     lower_db = 20 * np.log10(magnitude(tracking.lower, w))
     upper_db = 20 * np.log10(magnitude(tracking.upper, w))
     half_band = np.maximum(0.0, 0.5 * (upper_db - lower_db))
@@ -514,15 +515,17 @@ def _build(
 
     w = np.array(design_set.frequencies)
     p_values = freqresp(loop.plant.evaluate(design_set.samples), w)
-    index, lbg, ubg = _spec_rows(loop, w, p_values)
+    rows = {m: _spec_rows(loop, w, p_values, m) for m in (settings.QFT_MARGIN_DB, 0.0)}
+    index = rows[0.0][0]
     flat = p_values.ravel()
-    data = np.vstack([flat.real, flat.imag, np.tile(w, p_values.shape[0])])
+    data = ca.DM(np.vstack([flat.real, flat.imag, np.tile(w, p_values.shape[0])]))
     x = ca.MX.sym("x", n)
-    quantities = _point_function(controller, prefilter, n).map(flat.size)(x, ca.DM(data))
-    spec_g = ca.vec(quantities)[index.tolist()]
+    point = _point_function(controller, prefilter, n)
+    spec_g = ca.vec(point.map(flat.size)(x, data))[index.tolist()]
 
     others, lbo, ubo = _other_constraints(loop, design_set, controller, objective, n)
-    g = ca.vertcat(spec_g, others(x))
+    other_g, objective_value = others(x)
+    g = ca.vertcat(spec_g, other_g)
     lbx_c, ubx_c = controller.bounds()
     lbx_f, ubx_f = prefilter.bounds() if prefilter else (np.zeros(0), np.zeros(0))
     lbx, ubx = np.concatenate([lbx_c, lbx_f]), np.concatenate([ubx_c, ubx_f])
@@ -533,15 +536,65 @@ def _build(
     if crossover:
         lbx = np.append(lbx, math.log(design_set.w_range[0]))
         ubx = np.append(ubx, math.log(design_set.w_range[1]))
-    objective_value = others(x)[-1]
+    bounds = {
+        m: (np.concatenate([lbg, lbo]), np.concatenate([ubg, ubo]))
+        for m, (_, lbg, ubg) in rows.items()
+    }
     return _Problem(
         {"x": x, "f": objective_value, "g": g},
-        np.concatenate([lbg, lbo]),
-        np.concatenate([ubg, ubo]),
+        bounds,
         lbx,
         ubx,
         nc,
+        _derivatives(point, others, index, data, n),
     )
+
+
+def _derivatives(point: ca.Function, others: ca.Function, index: np.ndarray, data: ca.DM,
+                 n: int) -> dict[str, ca.Function]:  # fmt: skip
+    """The SQP's constraint Jacobian and Lagrangian Hessian (casadi's ``jac_fg`` and
+    ``hess_lag``), assembled from the derivatives of one point: the point function's Jacobian
+    and multiplier-weighted Hessian, mapped over all points (the Hessian summed by the map).
+
+    casadi derives the same from the mapped graph, but those functions cost about three times
+    as much to evaluate, and a solve is mostly their evaluations.
+    """
+    x, d, weights = ca.SX.sym("x", n), ca.SX.sym("d", 3), ca.SX.sym("m", 4)
+    q = point(x, d)
+    point_jacobian = ca.Function("point_jac", [x, d], [q, ca.densify(ca.jacobian(q, x)).T])
+    point_hessian = ca.Function(
+        "point_hess", [x, d, weights], [ca.densify(ca.hessian(ca.dot(weights, q), x)[0])]
+    )
+    c, f = others(x)
+    lam_c, lam_f = ca.SX.sym("lam_c", c.numel()), ca.SX.sym("lam_f")
+    others_jacobian = ca.Function(
+        "others_jac", [x], [f, ca.gradient(f, x), c, ca.densify(ca.jacobian(c, x))]
+    )
+    others_hessian = ca.Function(
+        "others_hess", [x, lam_f, lam_c],
+        [ca.densify(ca.hessian(lam_f * f + ca.dot(lam_c, c), x)[0])],
+    )  # fmt: skip
+
+    points, rows = data.shape[1], index.tolist()
+    X, p = ca.MX.sym("x", n), ca.MX.sym("p", 0)
+    LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", index.size + c.numel())
+    values, jacobian_t = point_jacobian.map("points_jac", "serial", points, [0], [])(X, data)
+    f_value, f_gradient, c_value, c_jacobian = others_jacobian(X)
+    jac_fg = ca.Function(
+        "nlp_jac_fg", [X, p],
+        [f_value, f_gradient, ca.vertcat(ca.vec(values)[rows], c_value),
+         ca.vertcat(jacobian_t.T[rows, :], c_jacobian)],
+        ["x", "p"], ["f", "grad_f_x", "g", "jac_g_x"],
+    )  # fmt: skip
+    # The multipliers of the spec rows, scattered back to (quantity, point).
+    scatter = ca.DM(ca.Sparsity.triplet(4 * points, index.size, rows, list(range(index.size))), 1.0)
+    point_weights = ca.reshape(ca.mtimes(scatter, LG[: index.size]), 4, points)
+    summed = point_hessian.map("points_hess", "serial", points, [0], [0])
+    hessian = summed(X, data, point_weights) + others_hessian(X, LF, LG[index.size :])
+    hess_lag = ca.Function(
+        "nlp_hess_l", [X, p, LF, LG], [hessian], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]
+    )
+    return {"jac_fg": jac_fg, "hess_lag": hess_lag}
 
 
 def _limit_variables(structure: _Structure, j: int, limit: tuple[float, float]) -> tuple:
@@ -552,8 +605,8 @@ def _limit_variables(structure: _Structure, j: int, limit: tuple[float, float]) 
 
 
 def _other_constraints(loop, design_set, controller: _Structure, objective: Objective, n: int):
-    """Routh–Hurwitz pivots on the plants held stable (each >= 0), the crossover condition if
-    the objective has one, and last the objective itself (bounded by the descent's cap)."""
+    """Routh–Hurwitz pivots on the plants held stable (each >= 0) and the crossover condition if
+    the objective has one; and the objective: one function of x with these two outputs."""
     x = ca.SX.sym("x", n)
     nc = len(controller.names)
     v_c = controller.values(x[:nc])
@@ -584,10 +637,7 @@ def _other_constraints(loop, design_set, controller: _Structure, objective: Obje
             constraints.append(_crossover_residual(nominal, c_num, c_den, ca.exp(log_wc)))
             lower.append(0.0)
             upper.append(0.0)
-    constraints.append(sum(terms))
-    lower.append(-np.inf)
-    upper.append(np.inf)  # the cap, set per solve
-    function = ca.Function("others", [x], [ca.vertcat(*constraints)])
+    function = ca.Function("others", [x], [ca.vertcat(*constraints), sum(terms)])
     return function, np.array(lower), np.array(upper)
 
 
@@ -745,27 +795,18 @@ def _design_with(
     )
     cloud = _initial_points(guess, linear, settings.QFT_CLOUD, seed)
     search = _Search(loop, design_set, model, prefilter_model, objective, limits, cloud, starts,
-                     watch)  # fmt: skip
-    best = search.rounds(rounds, [], cap=None)
-    # Descent: the best of the multi-start is a local optimum of the NLP, not surely the least
-    # objective. Ask for a design better by a step, kept if the certificate agrees: the step
-    # doubles after a success and halves after a refusal, and the descent ends at a refusal of
-    # the least step (the resolution), or at the objective's floor over the variable box (e.g.
-    # a PID whose Kd is at its lower bound).
-    least = math.log(1 + settings.QFT_DESCENT_RESOLUTION)
-    step = least
-    floor = search.objective_floor() if descend else math.inf
-    for _ in range(settings.QFT_DESCENT_STEPS if descend and best.certificate.passed else 0):
-        step = min(step, best.objective - floor)
-        if step < least:
-            break
-        found = search.rounds(settings.QFT_DESCENT_ROUNDS, [best.x], best.objective - step)
-        if found.certificate.passed and found.objective < best.objective:
-            best, step = found, 2 * step
-        elif step > least:
-            step = max(step / 2, least)
-        else:
-            break
+                     watch, provisional=descend)  # fmt: skip
+    margin = settings.QFT_MARGIN_DB
+    best = search.rounds(rounds, [], margin, screen=True)
+    if descend and best.certificate.passed:
+        # The QFT optimum lies on the exact bounds: solve without the margin from the design
+        # found, unless that sits at the objective's floor already (e.g. Kd at its lower bound).
+        ordered = [best]
+        if best.objective > search.objective_floor() + settings.QFT_FLOOR_TOL:
+            exact = search.rounds(settings.QFT_EXACT_ROUNDS, [best.x], 0.0, screen=False)
+            if exact.certificate.passed and exact.objective < best.objective:
+                ordered.insert(0, exact)
+        best = search.confirmed(ordered, rounds, margin)
     return _record(loop, structure, kind, objective, best, design_set, search.history, watch)
 
 
@@ -782,8 +823,11 @@ class _Search:
     cloud: np.ndarray  # seeded candidate points, one per row, screened for starts
     starts: int  # local solves from the screened cloud
     watch: Stopwatch
+    #: Judge candidates by the lighter certificate only (the caller confirms the one it keeps).
+    provisional: bool = False
     history: list[dict[str, Any]] = field(default_factory=list)
     _built: tuple[tuple, _Problem] | None = None
+    _floor: float | None = None
 
     def problem(self) -> _Problem:
         """The NLP of the current design set (rebuilt only when the set has grown)."""
@@ -799,35 +843,41 @@ class _Search:
         """The least objective over the variable box alone (no spec, no stability): its least
         value over the box's vertices. Every objective here (a high-frequency gain: products and
         sums of the variables' values; a crossover frequency) is monotone in each variable, so
-        that is the least over the whole box."""
-        problem = self.problem()
-        vertices = np.array(list(itertools.product(*zip(problem.lbx, problem.ubx, strict=True))))
-        return float(np.min(problem.screen(vertices)[-1]))
+        that is the least over the whole box. No start can end below it."""
+        if self._floor is None:
+            problem = self.problem()
+            box = zip(problem.lbx, problem.ubx, strict=True)
+            vertices = np.array(list(itertools.product(*box)))
+            self._floor = float(np.min(problem.screen(vertices)[-1]))
+        return self._floor
 
-    def screened(self, problem: _Problem, cap: float | None) -> list[np.ndarray]:
+    def screened(self, problem: _Problem, margin: float) -> list[np.ndarray]:
         """The cloud's most promising points on this NLP: the least objective plus a penalty on
         the worst constraint violation, evaluated on the whole cloud at once."""
         with self.watch.stage("screen"):
-            g = problem.screen(self.cloud)
-            upper = problem.ubg.copy()
-            upper[-1] = np.inf if cap is None else cap
-            excess = np.maximum(problem.lbg[:, None] - g, g - upper[:, None])
-            violation = np.maximum(0.0, np.nanmax(excess, axis=0))
-            score = g[-1] + settings.QFT_SCREEN_PENALTY * violation
+            values = problem.screen(self.cloud)
+            g, objective = values[:-1], values[-1]
+            lbg, ubg = problem.bounds[margin]
+            excess = np.maximum(lbg[:, None] - g, g - ubg[:, None])
+            violation = np.maximum(0.0, np.nanmax(excess, axis=0, initial=0.0))
+            score = objective + settings.QFT_SCREEN_PENALTY * violation
             order = np.argsort(np.where(np.isfinite(score), score, np.inf), kind="stable")
         return [self.cloud[k] for k in order[: self.starts]]
 
-    def rounds(self, rounds: int, warm: list[np.ndarray], cap: float | None) -> _Candidate:
-        """Up to ``rounds`` rounds from ``warm`` and the screened cloud; the best candidate
-        (certified if any)."""
+    def rounds(
+        self, rounds: int, warm: list[np.ndarray], margin: float, screen: bool
+    ) -> _Candidate:
+        """Up to ``rounds`` rounds on the bounds tightened by ``margin`` (dB), from ``warm`` and,
+        if ``screen``, the screened cloud; the best candidate (certified if any). Without
+        ``screen`` a round whose starts all end infeasible ends the rounds (no fallback)."""
         best: _Candidate | None = None
         watch, design_set = self.watch, self.design_set
-        initial = [*warm, *(self.screened(self.problem(), cap) if cap is None else [])]
-        includes_screened = True  # this round's starts include the cloud screened on its NLP
+        initial = [*warm, *(self.screened(self.problem(), margin) if screen else [])]
+        includes_screened = screen  # this round's starts include the cloud screened on its NLP
         for _ in range(rounds):
             problem = self.problem()
             with watch.stage("solve"):
-                candidates = self._solve_all(problem, initial, cap, includes_screened)
+                candidates = self._solve_all(problem, initial, margin, includes_screened, screen)
             # Feasible solutions by objective; else the least violation (for the diagnosis).
             candidates.sort(
                 key=lambda c: (not c.feasible, c.objective if c.feasible else c.violation)
@@ -836,21 +886,11 @@ class _Search:
             if self.prefilter_model is not None and chosen.feasible:
                 with watch.stage("prefilter"):
                     chosen = _least_bandwidth_prefilter(
-                        self.loop, design_set, chosen, self.prefilter_model
+                        self.loop, design_set, chosen, self.prefilter_model, margin
                     )
             with watch.stage("certificate"):
-                chosen.certificate = _certify(self.loop, chosen)
-            self.history.append(
-                {
-                    "round": len(self.history) + 1,
-                    "objective_cap": cap,
-                    "frequencies": len(design_set.frequencies),
-                    "samples": len(design_set.samples),
-                    "objective": chosen.objective,
-                    "nlp_feasible": chosen.feasible,
-                    "certified": chosen.certificate.passed,
-                }
-            )
+                chosen.certificate = _certify(self.loop, chosen, full=not self.provisional)
+            self._log(chosen, margin, "light" if self.provisional else "full")
             if best is None or _better(chosen, best):
                 best = chosen
             if chosen.certificate.passed or not chosen.feasible:
@@ -863,30 +903,66 @@ class _Search:
             includes_screened = False
         return best
 
+    def confirmed(self, ordered: list[_Candidate], rounds: int, margin: float) -> _Candidate:
+        """The first of ``ordered`` (best first) that the full certificate passes. If it passes
+        none, the exchange goes on from the last, now on the full certificate's violations."""
+        for candidate in ordered:
+            if candidate.certificate.passed and self.provisional:
+                with self.watch.stage("certificate"):
+                    design = Design(candidate.controller, candidate.prefilter)
+                    candidate.certificate = verify(self.loop, design)
+                self._log(candidate, None, "full")
+            if candidate.certificate.passed:
+                return candidate
+        last = ordered[-1]
+        if not _exchange(last.certificate, self.design_set, self.loop):
+            return last
+        self.provisional = False
+        return self.rounds(rounds, [last.x], margin, screen=True)
+
+    def _log(self, candidate: _Candidate, margin: float | None, certificate: str) -> None:
+        self.history.append(
+            {
+                "round": len(self.history) + 1,
+                "margin_db": margin,
+                "frequencies": len(self.design_set.frequencies),
+                "samples": len(self.design_set.samples),
+                "objective": candidate.objective,
+                "nlp_feasible": candidate.feasible,
+                "certificate": certificate,
+                "certified": candidate.certificate.passed,
+            }
+        )
+
     def _solve_all(
-        self, problem: _Problem, initial, cap: float | None, includes_screened: bool
+        self, problem: _Problem, initial, margin: float, includes_screened: bool, fallback: bool
     ) -> list[_Candidate]:
-        """SQP from every start; where none is feasible, SQP from the cloud screened on this NLP
-        (failed warm starts do not make it infeasible; skipped if ``initial`` holds those points
-        already), then IPOPT: slower, but surer from a bad start, and where the NLP is
-        infeasible it ends at a least-infeasible point, which the certificate (looser than the
-        NLP's margins) may still pass. A descent probe (``cap``) goes to IPOPT at once, from
-        its warm start (the best design so far): the capped NLP is often infeasible, where the
-        SQP only wanders, and IPOPT's least-infeasible point is the one worth certifying."""
-        if cap is not None:
-            return self._solve_from(problem, "ipopt", initial[:1], cap)
-        candidates = self._solve_from(problem, "sqp", initial, cap)
-        if not any(c.feasible for c in candidates):
-            screened = initial if includes_screened else self.screened(problem, cap)
+        """SQP from every start; where none is feasible (and ``fallback``), SQP from the cloud
+        screened on this NLP (failed warm starts do not make it infeasible; skipped if
+        ``initial`` holds those points already), then IPOPT: slower, but surer from a bad start,
+        and where the NLP is infeasible it ends at a least-infeasible point, which the
+        certificate (looser than the NLP's margins) may still pass."""
+        candidates = self._solve_from(problem, "sqp", initial, margin)
+        if fallback and not any(c.feasible for c in candidates):
+            screened = initial if includes_screened else self.screened(problem, margin)
             if not includes_screened:
-                candidates += self._solve_from(problem, "sqp", screened, cap)
+                candidates += self._solve_from(problem, "sqp", screened, margin)
             if not any(c.feasible for c in candidates):
                 starts = screened[: settings.QFT_IPOPT_STARTS]
-                candidates += self._solve_from(problem, "ipopt", starts, cap)
+                candidates += self._solve_from(problem, "ipopt", starts, margin)
         return candidates
 
-    def _solve_from(self, problem, method: str, starts, cap: float | None) -> list[_Candidate]:
-        return [_solve(problem, x0, cap, self.model, self.prefilter_model, method) for x0 in starts]
+    def _solve_from(self, problem, method: str, starts, margin: float) -> list[_Candidate]:
+        """A solve from each start, in order, until one ends feasible at the objective's floor:
+        no start can do better."""
+        candidates = []
+        floor = self.objective_floor() + settings.QFT_FLOOR_TOL
+        for x0 in starts:
+            candidate = _solve(problem, x0, margin, self.model, self.prefilter_model, method)
+            candidates.append(candidate)
+            if candidate.feasible and candidate.objective <= floor:
+                break
+        return candidates
 
 
 def _better(a: _Candidate, b: _Candidate) -> bool:
@@ -972,19 +1048,18 @@ def _prefilter_guess(loop: Loop, model: _Structure) -> np.ndarray:
     return model.variables(values)
 
 
-def _solve(problem: _Problem, x0: np.ndarray, cap: float | None, model, prefilter_model, method):
-    """One solve from ``x0`` by ``method`` (``sqp`` or ``ipopt``); zero-allowed variables that
-    end at zero are set to zero."""
+def _solve(problem: _Problem, x0: np.ndarray, margin: float, model, prefilter_model, method):
+    """One solve from ``x0`` by ``method`` (``sqp`` or ``ipopt``) on the bounds tightened by
+    ``margin`` (dB); zero-allowed variables that end at zero are set to zero."""
     x0 = np.clip(problem.padded(x0), problem.lbx, problem.ubx)
-    ubg = problem.ubg.copy()
-    ubg[-1] = np.inf if cap is None else cap
-    solver = problem.solver(method, capped=cap is not None)
+    lbg, ubg = problem.bounds[margin]
+    solver = problem.solver(method)
     with _c_stdout_silenced():  # qpOASES prints a notice whenever it sets up a QP
-        solution = solver(x0=x0, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg, ubg=ubg)
+        solution = solver(x0=x0, lbx=problem.lbx, ubx=problem.ubx, lbg=lbg, ubg=ubg)
     # The SQP's last step may overshoot a bound by a hair; the box is part of the structure.
     x = np.clip(np.array(solution["x"]).ravel(), problem.lbx, problem.ubx)
     g = np.array(solution["g"]).ravel()
-    violation = float(np.max(np.concatenate([problem.lbg - g, g - ubg, [0.0]])))
+    violation = float(np.max(np.concatenate([lbg - g, g - ubg, [0.0]])))
     feasible = _succeeded(solver) or violation < settings.QFT_FEASIBILITY_TOL
     nc = problem.n_controller
     nf = len(prefilter_model.names) if prefilter_model is not None else 0
@@ -1007,8 +1082,9 @@ def _succeeded(solver) -> bool:
         return False
 
 
-def _least_bandwidth_prefilter(loop, design_set, chosen: _Candidate, model) -> _Candidate:
-    """With the controller fixed, the slowest prefilter keeping every template in the band."""
+def _least_bandwidth_prefilter(loop, design_set, chosen: _Candidate, model, margin: float):
+    """With the controller fixed, the slowest prefilter keeping every template in the band
+    (tightened by ``margin`` dB)."""
     tracking = loop.qft.tracking
     w = np.array(design_set.frequencies)
     w = w[tracking.band.mask(w)]
@@ -1016,7 +1092,7 @@ def _least_bandwidth_prefilter(loop, design_set, chosen: _Candidate, model) -> _
         chosen.controller, w
     )
     log_t = np.log(np.abs(loop_values / (1 + loop_values)) ** 2)
-    lo, hi = _tracking_limits(tracking, w)
+    lo, hi = _tracking_limits(tracking, w, margin)
     if model.names == ("alpha",):
         alpha = _first_order_pole(w, log_t, lo, hi, model)
         values = None if alpha is None else np.array([alpha])
@@ -1089,14 +1165,14 @@ def _exchange(certificate: Certificate, design_set: _DesignSet, loop: Loop) -> b
     return added
 
 
-def _certify(loop: Loop, candidate: _Candidate) -> Certificate:
-    """The full certificate of a candidate, unless a lighter one (fewer random plants, a coarser
-    grid: QFT_SCREEN_CERTIFICATE) already refuses it. Both are :func:`tuner.verify.verify`, and
-    a violation the lighter one finds is a real one, so the exchange can use it; a design is only
-    ever accepted by the full certificate."""
+def _certify(loop: Loop, candidate: _Candidate, full: bool) -> Certificate:
+    """The lighter certificate of a candidate (fewer random plants, a coarser grid:
+    QFT_SCREEN_CERTIFICATE), and if it passes and ``full``, the full one. Both are
+    :func:`tuner.verify.verify`, and a violation the lighter one finds is a real one, so the
+    exchange can use it; a design is only ever returned as certified by the full certificate."""
     design = Design(candidate.controller, candidate.prefilter)
     light = verify(loop, design, **settings.QFT_SCREEN_CERTIFICATE)
-    return light if not light.passed else verify(loop, design)
+    return verify(loop, design) if light.passed and full else light
 
 
 def _record(loop, structure, kind, objective, best, design_set, history, watch) -> Design:
