@@ -8,6 +8,7 @@ T in [0.05, 0.4]) with its specs (eqs. 15-16) and its Table I PID; python-contro
 from __future__ import annotations
 
 import doctest
+import json
 from pathlib import Path
 
 import control
@@ -15,12 +16,13 @@ import numpy as np
 import pytest
 
 import tuner
-from tuner import api, settings
+from tuner import api, files, settings
 from tuner.cli import EXIT_BAD_INPUT, main
 from tuner.errors import SpecError
 from tuner.spec.specs import ControllerStructure
 
 ROOT = Path(__file__).resolve().parent.parent
+MANIPULATOR = ROOT / "problems" / "manipulator.toml"
 
 # The paper's tracking bounds (eq. 16) as python-control systems, T_L = 200/((s+4)(s+5)(s+20)).
 LOWER = control.tf([200], np.polymul(np.polymul([1, 4], [1, 5]), [1, 20]))
@@ -126,7 +128,9 @@ def small_loop():
         (lambda loop: api.design(loop, "qft", speed=3), "unknown option(s) of method 'qft'"),
         (lambda loop: api.design(loop, "qft", starts=0), "`starts >= 1` must hold"),
         (lambda loop: api.design(loop, "qft", controller="fuzzy"), "unknown controller structure"),
-        (lambda loop: api.verify(loop, "43.5 + 5*s"), "wrong type"),
+        (lambda loop: api.verify(loop, object()), "wrong type"),
+        # A string is the path of a design file (as on the command line), not an expression.
+        (lambda loop: api.verify(loop, "43.5 + 5*s"), "cannot read design file"),
         (lambda loop: api.verify(loop, {"controller": {"num": [1]}}), "controller.den"),
         (lambda loop: api.verify(loop, control.tf([[[1], [1]]], [[[1, 1], [1, 2]]])), "MIMO"),
         (lambda loop: api.to_control(api.as_design(control.tf(1, 1)), loop, {"Q": 1}), "unknown"),
@@ -149,6 +153,25 @@ def test_hinf_needs_weights_like_the_cli(capsys, tmp_path):
     with pytest.raises(SpecError) as caught:
         api.design(api.loop("main", plant="1/(s + 1)"), "hinf")
     assert str(caught.value) == cli
+
+
+def test_the_cli_is_the_api(capsys, tmp_path):
+    # `tuner design` makes the record api.design makes (timings aside) ...
+    argv = ["design", str(MANIPULATOR), "--loop", "joint2", "--method", "qft", "--starts", "1"]
+    assert main([*argv, "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    record = api.design(api.load(MANIPULATOR).loop("joint2"), "qft", starts=1).to_dict()
+    for document in (printed, record):
+        document.pop("timings")
+    assert printed == {"problem": "manipulator", **json.loads(files.dumps(record))}
+    # ... and `tuner table` prints what api.table makes of the records api.write_results wrote.
+    problem = api.load(MANIPULATOR)
+    result = api.bench(problem, ["reference"], samples=2, loops=["joint3"])
+    written = api.write_results(result, tmp_path, plots=False)
+    records = tmp_path / "records.jsonl"
+    assert records in written
+    assert main(["table", str(records), "--format", "csv"]) == 0
+    assert capsys.readouterr().out == api.table(records, "csv")
 
 
 def test_docstring_examples_run(monkeypatch):

@@ -136,14 +136,17 @@ def _tuner(*argv: str) -> subprocess.Popen:
 
 
 def test_sigkill_mid_sweep_then_resume_keeps_every_completed_trial(tmp_path):
-    path = _space(tmp_path, "killed", trials=4)
+    # Enough trials that the sweep is still running when two have completed (each takes a
+    # fraction of a second).
+    trials = 12
+    path = _space(tmp_path, "killed", trials=trials)
     out = tmp_path / "out"
     storage = sweep.default_storage(out)
     process = _tuner("sweep", str(path), "--out", str(out))
     deadline = time.monotonic() + SUBPROCESS_TIMEOUT
     before: dict[int, tuple] = {}
     while len(before) < 2 and time.monotonic() < deadline and process.poll() is None:
-        time.sleep(0.2)
+        time.sleep(0.05)
         if (out / sweep.DATABASE).exists():
             try:
                 before = _complete(sweep.load_study("killed", storage))
@@ -160,13 +163,13 @@ def test_sigkill_mid_sweep_then_resume_keeps_every_completed_trial(tmp_path):
     after = _complete(study)
     assert all(after[number] == kept for number, kept in before.items())
     states = [t.state.name for t in study.trials]
-    assert states.count("COMPLETE") == 4, states
+    assert states.count("COMPLETE") == trials, states
     lost = [t for t in study.trials if t.state.name == "FAIL"]
     assert all(t.user_attrs[sweep.FAILURE].startswith("lost") for t in lost)
     assert len({t.number for t in study.trials}) == len(study.trials)
     # No draw replayed: the resumed sampler is seeded afresh (the space has three points, so
     # values repeat; the trials' numbers and records do not).
-    assert len(study.trials) == 4 + len(lost)
+    assert len(study.trials) == trials + len(lost)
 
 
 def test_two_processes_share_one_sqlite_study(tmp_path):

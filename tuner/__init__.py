@@ -32,6 +32,7 @@ _API_NAMES = (
     "record",
     "table",
     "to_control",
+    "write_results",
 )
 
 __all__ = ["__version__", "api", *_API_NAMES]

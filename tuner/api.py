@@ -45,7 +45,7 @@ from tuner.errors import SpecError
 from tuner.evaluate import Evaluation
 from tuner.spec import interop
 from tuner.spec import problem as problem_mod
-from tuner.spec.design import TF, Design
+from tuner.spec.design import TF, Design, load_design
 from tuner.spec.interop import ClosedLoops
 from tuner.spec.problem import Loop, Problem
 from tuner.spec.specs import ControllerStructure, Objective
@@ -72,6 +72,7 @@ __all__ = [
     "table",
     "to_control",
     "verify",
+    "write_results",
 ]
 
 _API = "<api>"
@@ -237,13 +238,23 @@ _CONVERTERS: dict[str, dict[str, Callable[[Any], Any]]] = {
 }
 
 
-def as_design(value: Design | Mapping[str, Any] | Any, prefilter: Any = None) -> Design:
-    """A design from a :class:`Design`, a JSON record (mapping) or a python-control controller
-    (with an optional python-control ``prefilter``)."""
+def as_design(
+    value: Design | Mapping[str, Any] | str | Path | Any, prefilter: Any = None
+) -> Design:
+    """A design from a :class:`Design`, a JSON record (a mapping, or the path of a design file)
+    or a python-control controller (with an optional python-control ``prefilter``).
+
+    Raises
+    ------
+    SpecError
+        For a missing or invalid design file or record, or a system that is not SISO.
+    """
     if isinstance(value, Design):
         return value
     if isinstance(value, Mapping):
         return Design.from_dict(value, source=_API)
+    if isinstance(value, (str, Path)):
+        return load_design(value)
     return interop.design_of(value, prefilter)
 
 
@@ -344,8 +355,10 @@ def bench(
     samples: int | None = None,
     seed: int | None = None,
     loops: Sequence[str] | None = None,
+    log: Callable[[str], None] = bench_mod.silent,
 ) -> bench_mod.Result:
-    """Every method on every loop, scored alike (:func:`tuner.bench.run`; nothing is written).
+    """Every method on every loop, scored alike (:func:`tuner.bench.run`; nothing is written:
+    see :func:`write_results`).
 
     Parameters
     ----------
@@ -359,6 +372,8 @@ def bench(
         Random plants of the step scoring and their seed (default: each loop's).
     loops
         Loop names (default: all).
+    log
+        Called with a line of progress now and then (default: nothing is said).
 
     Returns
     -------
@@ -376,14 +391,37 @@ def bench(
     >>> [(r["design"], r["certified"]) for r in result.records]
     [('paper_qft', False), ('paper_hinf', False)]
     """
-    return bench_mod.run(problem, methods, options=options, samples=samples, seed=seed, loops=loops)
+    return bench_mod.run(
+        problem, methods, options=options, samples=samples, seed=seed, loops=loops,
+        log=log,
+    )  # fmt: skip
+
+
+def write_results(
+    result: bench_mod.Result,
+    out: str | Path,
+    *,
+    command: str = "tuner.api.bench",
+    plots: bool = True,
+    log: Callable[[str], None] = bench_mod.silent,
+) -> list[Path]:
+    """Write a :func:`bench` result into the folder ``out``, every file atomically: the records
+    (``records.jsonl``, for :func:`table`), a manifest, tables (Markdown, LaTeX, CSV) in every
+    layout, figures (unless ``plots`` is false) and a README saying what beat what and how to
+    regenerate it (``command``). Returns the written files (:func:`tuner.bench.write`)."""
+    return bench_mod.write(result, out, command=command, plots=plots, log=log)
 
 
 def table(
-    records: Sequence[Mapping[str, Any]], format: str = "markdown", layout: str = "summary"
+    records: Sequence[Mapping[str, Any]] | str | Path,
+    format: str = "markdown",
+    layout: str = "summary",
 ) -> str:
-    """Records as a table: ``format`` markdown, latex or csv; ``layout`` summary, paper or versus
+    """Records (or the path of a JSON-lines records file, as :func:`write_results` writes) as a
+    table: ``format`` markdown, latex or csv; ``layout`` summary, paper, versus or robot
     (:func:`tuner.tables.render`)."""
+    if isinstance(records, (str, Path)):
+        records = tables.read_records(records)
     return tables.render(records, format, layout)
 
 

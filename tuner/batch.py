@@ -272,7 +272,7 @@ def run(
     workers: int = 1,
     scheduler: str | None = None,
     resume: bool = False,
-    log: Callable[[str], None] = lambda message: None,
+    log: Callable[[str], None] = bench.silent,
 ) -> Outcome:
     """Run every task of ``plan`` not done yet, writing each one's records as it finishes.
 

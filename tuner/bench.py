@@ -124,6 +124,10 @@ class Result:
     timings: dict[str, float] = field(default_factory=dict)
 
 
+def silent(message: str) -> None:
+    """A progress log that says nothing (the default of the functions that take one)."""
+
+
 def run(
     problem: Problem,
     methods: Sequence[str] | None = None,
@@ -132,7 +136,7 @@ def run(
     samples: int | None = None,
     seed: int | None = None,
     loops: Sequence[str] | None = None,
-    log: Callable[[str], None] = lambda message: None,
+    log: Callable[[str], None] = silent,
 ) -> Result:
     """Design every loop with every method and score every design alike.
 
@@ -401,7 +405,7 @@ def write(
     *,
     command: str,
     plots: bool = True,
-    log: Callable[[str], None] = lambda message: None,
+    log: Callable[[str], None] = silent,
 ) -> list[Path]:
     """Write records, manifest, tables (Markdown, LaTeX, CSV; paper and summary layouts),
     figures and a README into ``out``; every file atomically.

@@ -1,5 +1,10 @@
 """The ``tuner`` command: check, verify, evaluate, design, reproduce, bench, table, batch, sweep.
 
+``check``, ``verify``, ``evaluate``, ``design``, ``bench`` and ``table`` are thin layers over
+:mod:`tuner.api` (the same calls a script makes, so the same results and errors): what is left
+here is parsing options and printing. ``reproduce``, ``batch``, ``sweep``, ``identify`` and
+``simulate`` drive their own modules (:mod:`tuner.reproduce`, :mod:`tuner.batch`, ...).
+
 Exit codes: 0 success (for ``verify``: the design passed), 1 ``verify`` found the design failing,
 2 bad input (a clear message on standard error, no traceback), 130 interrupted. With ``--json``
 standard output holds only the JSON document; logs go to standard error.
@@ -14,10 +19,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from tuner import __version__, files
+from tuner import __version__, api, files
 from tuner.errors import SpecError, TunerError
-from tuner.spec import problem as problem_mod
-from tuner.spec.design import Design, load_design
+from tuner.spec.design import Design
 from tuner.spec.problem import Loop, Problem
 from tuner.spec.specs import ControllerStructure, Objective
 
@@ -220,7 +224,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _check(args: argparse.Namespace) -> int:
-    problem = problem_mod.load(args.problem)
+    problem = api.load(args.problem)
     summary = _problem_summary(problem)
     if args.json:
         sys.stdout.write(files.dumps(summary))
@@ -239,10 +243,8 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _verify(args: argparse.Namespace) -> int:
-    from tuner.verify import verify
-
     problem, loop, design = _load_design_args(args)
-    certificate = verify(loop, design)
+    certificate = api.verify(loop, design)
     if args.json:
         record = {
             "problem": problem.name,
@@ -257,10 +259,8 @@ def _verify(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from tuner.evaluate import evaluate
-
     problem, loop, design = _load_design_args(args)
-    evaluation = evaluate(loop, design)
+    evaluation = api.evaluate(loop, design)
     if args.json:
         record = {
             "problem": problem.name,
@@ -283,15 +283,15 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _design(args: argparse.Namespace) -> int:
-    problem = problem_mod.load(args.problem)
+    problem = api.load(args.problem)
     names = list(problem.loops) if args.loop == ["all"] else args.loop
     loops = [problem.loop(name) for name in names]
-    designers = {"hinf": _hinf_designer, "hinf-robust": _robust_designer, "qft": _qft_designer}
-    designer = designers[args.method](args)
+    options = {"hinf": _hinf_options, "hinf-robust": _robust_options, "qft": _qft_options}
+    method_options = options[args.method](args)
     documents, comparisons = [], []
     for loop in loops:
         print(f"tuner: designing {loop.name} ...", file=sys.stderr)
-        record = designer(loop)
+        record = api.design(loop, args.method, **method_options)
         documents.append({"problem": problem.name, **record.to_dict()})
         if args.compare:
             comparisons += _comparison(loop, record)
@@ -312,9 +312,9 @@ def _design(args: argparse.Namespace) -> int:
     return EXIT_OK if certified else EXIT_FAILED
 
 
-def _qft_designer(args: argparse.Namespace):
+def _qft_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The QFT designer's options from the command line (refusing other methods' options)."""
     from tuner import settings
-    from tuner.designers import qft
 
     for option, value in (("--order", args.order), ("--plant", args.plant)):
         if value is not None:
@@ -323,7 +323,7 @@ def _qft_designer(args: argparse.Namespace):
     for option, value in robust:
         if value:
             raise SpecError(f"{option} is an option of --method hinf-robust", got=value)
-    kwargs: dict[str, Any] = {
+    return {
         "controller": _structure_option(args),
         "prefilter": args.prefilter,
         "objective": Objective.parse(args.objective) if args.objective else None,
@@ -332,12 +332,10 @@ def _qft_designer(args: argparse.Namespace):
         "starts": settings.QFT_STARTS if args.starts is None else args.starts,
         "seed": settings.QFT_SEED if args.seed is None else args.seed,
     }
-    return lambda loop: qft.design(loop, **kwargs)
 
 
-def _hinf_designer(args: argparse.Namespace):
-    from tuner.designers import hinf
-
+def _hinf_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The full-order H∞ designer's options (refusing the QFT options)."""
     qft_only = {
         "--controller": args.controller, "--zeros": args.zeros, "--poles": args.poles,
         "--filter": args.filter, "--prefilter": args.prefilter, "--objective": args.objective,
@@ -349,13 +347,11 @@ def _hinf_designer(args: argparse.Namespace):
         raise SpecError(f"{', '.join(given)}: QFT option(s), not used by --method hinf")
     if args.order is not None and args.order < 0:
         raise SpecError("--order", expected="a number of states >= 0", got=args.order)
-    plant = _plant_option(args.plant)
-    return lambda loop: hinf.design(loop, plant=plant, order=args.order)
+    return {"plant": _plant_option(args.plant), "order": args.order}
 
 
-def _robust_designer(args: argparse.Namespace):
-    from tuner.designers import hinf_robust
-
+def _robust_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The robust fixed-order H∞ designer's options (refusing the others')."""
     others = {
         "--controller": args.controller, "--zeros": args.zeros, "--poles": args.poles,
         "--prefilter": args.prefilter, "--objective": args.objective, "--order": args.order,
@@ -365,11 +361,10 @@ def _robust_designer(args: argparse.Namespace):
     given = [option for option, value in others.items() if value is not None]
     if given:
         raise SpecError(f"{', '.join(given)}: not option(s) of --method hinf-robust")
-    kwargs = {
+    return {
         "structure": args.structure or "pid", "proper": args.proper,
         "integrator": args.integrator, "filter": args.filter, "init": args.init or "auto",
     }  # fmt: skip
-    return lambda loop: hinf_robust.design(loop, **kwargs)
 
 
 def _plant_option(text: str | None) -> str | dict[str, float]:
@@ -583,9 +578,9 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from tuner import bench, tables
+    from tuner import bench
 
-    problem = problem_mod.load(args.problem)
+    problem = api.load(args.problem)
     for option in ("samples", "seed"):
         value = getattr(args, option)
         if value is not None and value < 0:
@@ -594,16 +589,18 @@ def _bench(args: argparse.Namespace) -> int:
     if args.methods is not None:
         methods = [name.strip() for name in args.methods.split(",") if name.strip()]
     out = args.out if args.out is not None else Path("results") / problem.name
-    result = bench.run(
+    result = api.bench(
         problem, methods, samples=args.samples, seed=args.seed, loops=args.loop,
         log=bench.progress,
     )  # fmt: skip
     command = " ".join(["tuner", *args.argv])
-    written = bench.write(result, out, command=command, plots=not args.no_plots, log=bench.progress)
+    written = api.write_results(
+        result, out, command=command, plots=not args.no_plots, log=bench.progress
+    )
     if args.robot is not None:
         written += _robot_validation(args.robot, problem, result, out)
     bench.progress(f"wrote {len(written)} file(s) into {out}")
-    print(tables.render(result.records, "markdown", "summary"), end="")
+    print(api.table(result.records), end="")
     return EXIT_OK
 
 
@@ -622,15 +619,12 @@ def _robot_validation(path: Path, problem: Problem, result, out: Path) -> list[P
 
 
 def _table(args: argparse.Namespace) -> int:
-    from tuner import tables
-
-    records = tables.read_records(args.records)
-    sys.stdout.write(tables.render(records, args.format, args.layout))
+    sys.stdout.write(api.table(args.records, args.format, args.layout))
     return EXIT_OK
 
 
 def _batch(args: argparse.Namespace) -> int:
-    from tuner import batch, tables
+    from tuner import batch
 
     plan = batch.load(args.plan)
     out = args.out if args.out is not None else Path("results") / "batch" / plan.name
@@ -645,7 +639,7 @@ def _batch(args: argparse.Namespace) -> int:
     command = " ".join(["tuner", *args.argv])
     written = batch.write(plan, outcome, out, command=command)
     batch.progress(f"wrote {len(written)} file(s) into {out}")
-    print(tables.render(outcome.records, "markdown", "summary"), end="")
+    print(api.table(outcome.records), end="")
     return EXIT_OK
 
 
@@ -684,7 +678,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _load_design_args(args: argparse.Namespace) -> tuple[Problem, Loop, Design]:
-    problem = problem_mod.load(args.problem)
+    problem = api.load(args.problem)
     loop = problem.loop(args.loop)
     if args.design in loop.references:
         return problem, loop, loop.reference(args.design).design(loop.name)
@@ -694,7 +688,7 @@ def _load_design_args(args: argparse.Namespace) -> tuple[Problem, Loop, Design]:
             f"{args.design!r} is neither a design file nor a reference of loop {loop.name!r}",
             expected=f"a JSON file or one of {sorted(loop.references)}",
         )
-    design = load_design(path)
+    design = api.as_design(path)
     if design.loop is not None and design.loop != loop.name:
         print(
             f"tuner: note: design file is for loop {design.loop!r}, used on {loop.name!r}",
@@ -905,8 +899,8 @@ def _simulate(args: argparse.Namespace) -> int:
     from tuner.robot import model, simulate
 
     robot = model.load(args.robot)
-    designs = [load_design(path) for path in _design_files(args.designs)]
-    problem = problem_mod.load(args.problem) if args.problem else None
+    designs = [api.as_design(path) for path in _design_files(args.designs)]
+    problem = api.load(args.problem) if args.problem else None
     options = {
         "configurations": settings.SIM_CONFIGURATIONS
         if args.configurations is None

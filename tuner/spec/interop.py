@@ -11,11 +11,11 @@ one plant sample (:func:`closed_loops`). Bad input raises the parser's :class:`S
 from __future__ import annotations
 
 import inspect
+import sys
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import control
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -26,8 +26,25 @@ from tuner.spec.design import TF, Design
 from tuner.spec.expr import Rational
 from tuner.spec.problem import Loop, Problem
 
+if TYPE_CHECKING:
+    import control
+
 #: What a system argument may be, for error messages.
 SYSTEM = "a SISO control.TransferFunction or control.StateSpace (continuous time)"
+
+
+def _control():
+    """python-control, imported on first use: it imports matplotlib (about a second), which
+    nothing given as files (as on the command line) needs."""
+    import control
+
+    return control
+
+
+def is_system(value: object) -> bool:
+    """Whether ``value`` is a python-control system (without importing python-control when it
+    was never imported: then nothing can be one)."""
+    return "control" in sys.modules and isinstance(value, _control().LTI)
 
 
 def coefficients(system: object) -> tuple[np.ndarray, np.ndarray]:
@@ -39,8 +56,9 @@ def coefficients(system: object) -> tuple[np.ndarray, np.ndarray]:
         For anything but a python-control system, a MIMO or discrete-time system, or
         non-finite coefficients.
     """
-    if not isinstance(system, control.LTI):
+    if not is_system(system):
         raise SpecError("wrong type", expected=SYSTEM, got=system)
+    control = _control()
     if (system.noutputs, system.ninputs) != (1, 1):
         raise SpecError(
             f"a MIMO system ({system.noutputs} outputs, {system.ninputs} inputs) where a SISO "
@@ -156,7 +174,7 @@ def callable_family(function: object, parameters: Iterable[str], *, key: str) ->
 def tables(data: object, path: tuple[str, ...] = ()) -> Any:
     """``data`` (problem tables) with every python-control system replaced by its expression text
     and every callable plant by a :class:`CallableFamily`; the rest is left to the parser."""
-    if isinstance(data, control.LTI):
+    if is_system(data):
         try:
             return expression_text(data)
         except SpecError as exc:
@@ -167,7 +185,7 @@ def tables(data: object, path: tuple[str, ...] = ()) -> Any:
     for key, value in data.items():
         where = (*path, str(key))
         plant_of_loop = len(where) == 3 and where[0] == "loops" and where[2] == "plant"
-        if plant_of_loop and callable(value) and not isinstance(value, control.LTI):
+        if plant_of_loop and callable(value) and not is_system(value):
             box = data.get("parameters")
             names = box if isinstance(box, Mapping) else ()
             result[key] = callable_family(value, names, key=".".join(where))
@@ -252,6 +270,7 @@ def closed_loops(
     if value.delay[0] > 0:
         pade_num, pade_den = poly.pade(value.delay[:1])
         num, den = poly.mul(num, pade_num), poly.mul(den, pade_den)
+    control = _control()
     P = control.tf(num[0], den[0])
     C = control.tf(design.controller.num, design.controller.den)
     F = None if design.prefilter is None else control.tf(design.prefilter.num, design.prefilter.den)
