@@ -10,7 +10,7 @@ ways, and every result is judged by the same independent certificate (``tuner.ve
 2. **direct**: the same designer call with the template set to *all* the certificate's plant
    samples (``loop.plant.dense(VERIFY_RANDOM_SAMPLES, VERIFY_SEED)``), a dense design grid
    (``--direct-frequencies`` log-spaced points over the designer's default range, plus the
-   specs' band edges in it), ``rounds=1`` and no descent: the brute-force multi-model NLP.
+   specs' band edges in it), ``rounds=1`` and no exact solve: the brute-force multi-model NLP.
 3. **search**: ``scipy.optimize.differential_evolution`` over the logarithms of kp, ki, kd and the
    prefilter pole alpha, using only the certificate (a cheaper one during the search), seeded.
    Energy: ``log kd`` if certified; ``10 + log(kd_max) + violation dB`` if stable but a spec is

@@ -34,7 +34,7 @@ TINY = {
         }
     },
 }
-#: A quick QFT design: two starts, no descent past the first certified design.
+#: A quick QFT design: two starts, no exact solve from the first certified design.
 QUICK = {"qft": {"starts": 2, "descend": False}}
 
 

@@ -29,9 +29,15 @@ import numpy as np
 import pytest
 
 from tuner import settings
-from tuner.designers.qft import design
+from tuner.designers.qft import (
+    _second_order_start,
+    controller_structure,
+    design,
+    prefilter_structure,
+)
 from tuner.errors import SpecError
 from tuner.freq.response import freqresp
+from tuner.spec.design import TF, Design
 from tuner.spec.problem import from_dict, load
 from tuner.spec.specs import ControllerStructure, Objective
 from tuner.verify import verify
@@ -336,6 +342,22 @@ def test_second_order_prefilter():
     assert record.prefilter.den == pytest.approx((1.0, 2 * zeta * wn, wn**2), rel=1e-12)
     low, high = settings.QFT_DAMPING_RANGE
     assert low * (1 - 1e-6) <= zeta <= high * (1 + 1e-6)
+
+
+def test_second_order_start_keeps_the_first_order_pole():
+    # wn^2/(s^2 + 2 zeta wn s + wn^2) with wn = alpha (zeta + sqrt(zeta^2 - 1)) has poles
+    # -alpha and -alpha (zeta + sqrt(zeta^2 - 1))^2 (their product is wn^2, their sum 2 zeta wn).
+    alpha, gains = 3.0, {"kp": 2.0, "ki": 0.0, "kd": 0.5}
+    controller, prefilter = TF((0.5, 2.0), (1.0,)), TF((alpha,), (1.0, alpha))
+    first_order = Design(controller, prefilter, info={"gains": {**gains, "alpha": alpha}})
+    x = _second_order_start(first_order, controller_structure(PID))
+    controller, prefilter = x[:3], x[3:]
+    assert controller_structure(PID).values(controller) == pytest.approx([2.0, 0.0, 0.5])
+    wn, zeta = prefilter_structure("second-order").values(prefilter)
+    assert zeta == pytest.approx(settings.QFT_DAMPING_RANGE[1], rel=1e-12)
+    poles = sorted(np.roots([1.0, 2 * zeta * wn, wn**2]).real, reverse=True)
+    assert poles[0] == pytest.approx(-alpha, rel=1e-9)
+    assert poles[1] == pytest.approx(-alpha * (zeta + math.sqrt(zeta**2 - 1)) ** 2, rel=1e-9)
 
 
 @pytest.mark.parametrize("limit", [(0.01, 0.1), (0.5, 100.0)])

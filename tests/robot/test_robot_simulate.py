@@ -68,7 +68,7 @@ def test_linear_simulation_matches_the_exact_step_scores():
 
 @pytest.fixture(scope="module")
 def designed(puma):
-    """Joints 1-3 identified at 3 points, QFT-designed (one start, no descent: fast)."""
+    """Joints 1-3 identified at 3 points, QFT-designed (one start, no exact solve: fast)."""
     identification = identify.identify(puma, [1, 2, 3], 3)
     text = identify.problem_text(identification, specs=MANIPULATOR)
     problem = from_dict(tomllib.loads(text), source="identified")

@@ -704,6 +704,8 @@ def design(
     prefilter
         ``none``, ``first-order`` or ``second-order``. Default: the loop's; else, with a tracking
         spec, the simplest that certifies (first order, then second order), and none without.
+        A second-order design that does not certify is tried again from the first-order design
+        (its pole taken over by the second-order prefilter: ``_second_order_start``).
     objective
         What to minimise (default ``hf-gain``).
     frequencies
@@ -736,19 +738,30 @@ def design(
         kinds = ["first-order", "second-order"] if loop.qft.tracking is not None else ["none"]
     else:
         kinds = [kind]
-    attempts = []
-    for candidate_kind in kinds:
+    attempts: list[dict[str, Any]] = []
+    first_order: Design | None = None
+
+    def attempt(kind: str, warm: Sequence[np.ndarray] = (), seeded: bool = False) -> Design:
         result = _design_with(
-            loop, model, structure, candidate_kind, objective, frequencies, limits, template,
-            starts, seed, rounds, descend,
+            loop, model, structure, kind, objective, frequencies, limits, template, starts, seed,
+            rounds, descend, warm,
         )  # fmt: skip
-        attempts.append(
-            {
-                "prefilter": candidate_kind,
-                "status": result.status,
-                "seconds": result.info["timings"]["total"],
-            }
-        )
+        entry = {"prefilter": kind, "status": result.status}
+        if seeded:
+            entry["seeded_from"] = "first-order"
+        attempts.append({**entry, "seconds": result.info["timings"]["total"]})
+        return result
+
+    for candidate_kind in kinds:
+        result = attempt(candidate_kind)
+        if candidate_kind == "first-order":
+            first_order = result
+        if candidate_kind == "second-order" and result.status != Status.CERTIFIED:
+            # The extra prefilter variables can leave every start infeasible: continue from the
+            # first-order design instead, whose pole the second-order prefilter can take over.
+            first_order = first_order or attempt("first-order")
+            start = _second_order_start(first_order, model)
+            result = attempt("second-order", [start], seeded=True)
         if result.status == Status.CERTIFIED:
             break
     if len(attempts) > 1:
@@ -758,6 +771,19 @@ def design(
         result = Design(result.controller, result.prefilter, result.method, result.loop,
                         result.status, info)  # fmt: skip
     return result
+
+
+def _second_order_start(first_order: Design, model: _Structure) -> np.ndarray:
+    """Variables of the controller of a first-order-prefilter design with a second-order
+    prefilter that continues it: ``wn^2/(s^2 + 2 zeta wn s + wn^2)`` with zeta at its upper
+    bound and ``wn = alpha (zeta + sqrt(zeta^2 - 1))`` has the first-order pole ``alpha`` as its
+    slow pole, and its other pole (zeta + sqrt(zeta^2 - 1))^2 times faster (about 100 at
+    zeta = 5), so the loop's tracking hardly changes."""
+    gains = first_order.info["gains"]
+    controller = model.variables([gains[name] for name in model.names])
+    zeta = settings.QFT_DAMPING_RANGE[1]
+    wn = gains["alpha"] * (zeta + math.sqrt(zeta**2 - 1))
+    return np.concatenate([controller, prefilter_structure("second-order").variables([wn, zeta])])
 
 
 def _check_options(loop, structure, kind, limits, starts, rounds) -> None:
@@ -784,7 +810,7 @@ def _check_options(loop, structure, kind, limits, starts, rounds) -> None:
 
 def _design_with(
     loop, model, structure, kind, objective, frequencies, limits, template, starts, seed, rounds,
-    descend,
+    descend, warm: Sequence[np.ndarray] = (),
 ) -> Design:  # fmt: skip
     watch = Stopwatch()
     prefilter_model = prefilter_structure(kind)
@@ -797,7 +823,7 @@ def _design_with(
     search = _Search(loop, design_set, model, prefilter_model, objective, limits, cloud, starts,
                      watch, provisional=descend)  # fmt: skip
     margin = settings.QFT_MARGIN_DB
-    best = search.rounds(rounds, [], margin, screen=True)
+    best = search.rounds(rounds, list(warm), margin, screen=True)
     if descend and best.certificate.passed:
         # The QFT optimum lies on the exact bounds: solve without the margin from the design
         # found, unless that sits at the objective's floor already (e.g. Kd at its lower bound).
