@@ -15,11 +15,13 @@ where no server binaries are found.
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import os
 import shutil
 import signal
 import socket
+import sqlite3
 import subprocess
 import sys
 import tempfile
@@ -76,6 +78,16 @@ def _space(folder: Path, name: str, trials: int, method: str = "qft") -> Path:
 def _complete(study) -> dict[int, tuple]:
     done = study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
     return {t.number: (tuple(t.values), tuple(sorted(t.params.items()))) for t in done}
+
+
+def _completed(database: Path) -> int:
+    """Completed trials in a study file, read with sqlite3 alone: opening it as an optuna storage
+    would create optuna's tables, racing the sweep that is creating them."""
+    try:
+        with contextlib.closing(sqlite3.connect(f"file:{database}?mode=ro", uri=True)) as db:
+            return db.execute("SELECT COUNT(*) FROM trials WHERE state = 'COMPLETE'").fetchone()[0]
+    except sqlite3.Error:  # no file, or no table yet
+        return 0
 
 
 class _Crashing(bench.Method):
@@ -144,17 +156,15 @@ def test_sigkill_mid_sweep_then_resume_keeps_every_completed_trial(tmp_path):
     storage = sweep.default_storage(out)
     process = _tuner("sweep", str(path), "--out", str(out))
     deadline = time.monotonic() + SUBPROCESS_TIMEOUT
-    before: dict[int, tuple] = {}
-    while len(before) < 2 and time.monotonic() < deadline and process.poll() is None:
+    while _completed(out / sweep.DATABASE) < 2 and time.monotonic() < deadline:
+        if process.poll() is not None:
+            error = process.communicate()[1].decode()
+            pytest.fail(f"the sweep ended before it was killed: {error}")
         time.sleep(0.05)
-        if (out / sweep.DATABASE).exists():
-            try:
-                before = _complete(sweep.load_study("killed", storage))
-            except Exception:  # the study is still being created
-                continue
-    assert process.poll() is None, "the sweep finished before it could be killed"
     process.send_signal(signal.SIGKILL)
     process.wait()
+    # What was complete when it was killed (a killed process completes nothing more).
+    before = _complete(sweep.load_study("killed", storage))
     assert len(before) >= 2
     # Resume: the same command; the killed process's running trial is failed as lost.
     space = sweep.load(path)
@@ -166,10 +176,14 @@ def test_sigkill_mid_sweep_then_resume_keeps_every_completed_trial(tmp_path):
     assert states.count("COMPLETE") == trials, states
     lost = [t for t in study.trials if t.state.name == "FAIL"]
     assert all(t.user_attrs[sweep.FAILURE].startswith("lost") for t in lost)
+    # Killed in the moment between its creation and its worker's first act, a trial stays
+    # running (until the heartbeat's grace period fails it) and does not count.
+    unannounced = [t for t in study.trials if t.state.name == "RUNNING"]
+    assert all(sweep.WORKER not in t.user_attrs for t in unannounced) and len(unannounced) <= 1
     assert len({t.number for t in study.trials}) == len(study.trials)
     # No draw replayed: the resumed sampler is seeded afresh (the space has three points, so
     # values repeat; the trials' numbers and records do not).
-    assert len(study.trials) == trials + len(lost)
+    assert len(study.trials) == trials + len(lost) + len(unannounced)
 
 
 def test_two_processes_share_one_sqlite_study(tmp_path):

@@ -570,15 +570,20 @@ def work(job: Job) -> int:
 
 def _taken(study: optuna.Study) -> int:
     """Trials that count towards the target: finished ones (complete, or failed for a reason)
-    and those running now (in other workers); a trial cut short (killed, Ctrl-C) does not."""
+    and those running now in other workers; a trial cut short (killed, Ctrl-C) does not.
+
+    A running trial counts once its worker has announced itself (its first act): one killed
+    before that is lost, yet stays running until the heartbeat's grace period fails it. Not
+    counting it for the milliseconds a live one takes to announce itself can at worst start one
+    trial too many, as two workers asking for the last trial at once can anyway.
+    """
     from optuna.trial import TrialState
 
     count = 0
     for trial in study.get_trials(deepcopy=False):
         failed = trial.state == TrialState.FAIL and FAILURE in trial.user_attrs
-        if trial.state in (TrialState.COMPLETE, TrialState.RUNNING) or (
-            failed and not _lost(trial)
-        ):
+        running = trial.state == TrialState.RUNNING and WORKER in trial.user_attrs
+        if trial.state == TrialState.COMPLETE or running or (failed and not _lost(trial)):
             count += 1
     return count
 
