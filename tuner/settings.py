@@ -292,8 +292,10 @@ HINF_GAMMA_FLOOR = 1e-4
 #: norm is what is reported).
 HINF_STRICT_FRACTIONS = (0.0, 1e-3)
 HINF_ACCEPT_FRACTION = 0.5
-#: Bound on the norms of R and S in the balanced coordinates (keeps the SDPs bounded).
-HINF_BOUND = 1e8
+#: Bounds on the norms of R and S in the balanced coordinates (they keep the SDPs bounded), in
+#: the order tried: the next where Clarabel breaks down with the last (on the PUMA 560's
+#: identified waist it does at 1e8, not at 1e6).
+HINF_BOUNDS = (1e8, 1e6, 1e4)
 #: Regularisation of the H2 Riccati equations that set the balanced coordinates.
 HINF_RICCATI_REGULARISATION = 1e-8
 #: Clarabel options of every H∞ SDP.

@@ -28,6 +28,7 @@ import control
 import numpy as np
 import pytest
 
+from tuner import settings
 from tuner.cli import main
 from tuner.designers import hinf
 from tuner.designers.base import Status
@@ -135,6 +136,25 @@ def test_singular_d12_without_control_weight_still_gives_a_verified_controller()
     loop = plant.closed_loop(ours.controller)
     assert loop.is_stable()
     achieved, _ = hinf_norm(loop)
+    assert ours.gamma_optimal * (1 - 1e-6) <= achieved <= ours.gamma_bound * 1.01
+
+
+def test_small_gain_plant_where_the_loosest_bound_breaks_the_solver():
+    # The PUMA 560's waist as `make robot` identifies it (results/robot/puma560_identified.toml:
+    # K/(s (T s + 1)), K = 0.0372, T = 0.0203 nominal) with the seed paper's weights (eq. 18,
+    # Link 1): with R, S bounded by 1e8 Clarabel breaks down on the first SDP; with the next
+    # bound of settings.HINF_BOUNDS it solves, and the controller passes the independent check.
+    P = TF((0.037246935896887615,), (0.02027246011117361, 1.0, 0.0))
+    WS = TF((0.5, 15.1), (1.0, 15.1e-4))
+    WT = parse("1.3*(1 + s/20)*(1 + s/50)*(1 + s/80)/(1 + s/120)^2").evaluate()
+    WT = TF(tuple(WT.num[0]), tuple(WT.den[0]))
+    ours = hinf.synthesize(mixed_sensitivity(P, WS, TF((1.0,), (1.0,)), WT))
+    assert ours.status is Status.CERTIFIED, ours.reason
+    first = ours.attempts[0]
+    assert first["sdp"] == "least gamma" and first["bound"] == settings.HINF_BOUNDS[1]
+    plant = mixed_sensitivity(P, WS, TF((1.0,), (1.0,)), WT)
+    achieved, _ = hinf_norm(plant.closed_loop(ours.controller))
+    assert achieved == pytest.approx(ours.gamma, rel=1e-9)
     assert ours.gamma_optimal * (1 - 1e-6) <= achieved <= ours.gamma_bound * 1.01
 
 

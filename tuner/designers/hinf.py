@@ -293,6 +293,19 @@ def _minimise_gamma(data: _Projected, bound: float) -> tuple[str, float, np.ndar
     return status, float(x[-1]), _unvec(x[:k], n), _unvec(x[k : 2 * k], n)
 
 
+def _minimise_gamma_within(data: _Projected) -> tuple[str, float, np.ndarray, np.ndarray, float]:
+    """SDP 1 within the first bound of ``settings.HINF_BOUNDS`` with which the solver does not
+    break down: a bound far above the solution (it only keeps the SDP bounded) can still spoil
+    the interior point's scaling. A tighter bound that binds shows as a larger γ*, and every
+    controller is judged by the independent check anyway. Returns SDP 1's results and the
+    bound."""
+    for bound in settings.HINF_BOUNDS:
+        status, gamma, R, S = _minimise_gamma(data, bound)
+        if status != "error":
+            break
+    return status, gamma, R, S, bound
+
+
 def _centre(
     data: _Projected, gamma: float, bound: float, least: float | None
 ) -> tuple[str, float, np.ndarray, np.ndarray]:
@@ -596,8 +609,8 @@ def _least_gamma(
     best: tuple[str, float, _Projected, float] | None = None
     data = _Projected.of(plant)
     for _ in range(settings.HINF_GAMMA_PASSES):
-        status, gamma, R, S = _minimise_gamma(data, settings.HINF_BOUND)
-        attempts.append({"sdp": "least gamma", "status": status, "gamma": gamma})
+        status, gamma, R, S, bound = _minimise_gamma_within(data)
+        attempts.append({"sdp": "least gamma", "status": status, "gamma": gamma, "bound": bound})
         if status not in _SOLVED:
             break
         improved = best is None or gamma < best[1] * (1.0 - settings.HINF_GAMMA_PASS_RTOL)
