@@ -25,10 +25,12 @@ import json
 import math
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from tuner import settings
+from tuner.designers import qft
 from tuner.designers.qft import (
     _second_order_start,
     controller_structure,
@@ -438,3 +440,27 @@ def test_infeasible_specs_are_diagnosed():
         assert 0.825 <= entry["parameters"]["K"] <= 0.975
         assert 0.05 <= entry["parameters"]["T"] <= 0.4
     json.dumps(record.to_dict(), allow_nan=False)
+
+
+def test_sqp_derivatives_match_casadis_own():
+    # The SQP's Jacobian and Lagrangian Hessian are assembled by hand from one template point's
+    # derivatives (qft._derivatives): they must equal casadi's derivatives of the whole NLP.
+    loop = load(MANIPULATOR).loop("joint1")
+    model, prefilter = controller_structure(PID), prefilter_structure("first-order")
+    design_set = qft._initial_set(loop, None, None)
+    problem = qft._build(loop, design_set, model, prefilter, Objective(), {})
+    reference = ca.nlpsol("reference", "sqpmethod", problem.nlp, {"print_header": False})
+    rng = np.random.default_rng(5)
+    guess = qft._initial_guess(loop, model, prefilter, PID)
+    linear = np.concatenate([model.linear, prefilter.linear])
+    for x in qft._initial_points(guess, linear, 4, 1):
+        lam = rng.standard_normal(problem.nlp["g"].numel())
+        ours = [np.array(v) for v in problem.derivatives["jac_fg"](x, [])]
+        theirs = [np.array(v) for v in reference.get_function("nlp_jac_fg")(x, [])]
+        for a, b in zip(ours, theirs, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(b).max())
+        hessian = np.array(problem.derivatives["hess_lag"](x, [], 0.7, lam))
+        expected = np.array(reference.get_function("nlp_hess_l")(x, [], 0.7, lam))
+        np.testing.assert_allclose(np.triu(hessian), np.triu(expected), rtol=1e-8,
+                                   atol=1e-9 * np.abs(expected).max())  # fmt: skip
+        np.testing.assert_allclose(hessian, hessian.T)
