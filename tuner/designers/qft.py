@@ -924,8 +924,11 @@ class _Search:
                 break
             if not _exchange(chosen.certificate, design_set, self.loop):
                 break
-            # Warm start from this round's solutions: the design set only grew.
+            # Warm start from this round's solutions (the design set only grew), and again from
+            # the given warm starts: where those are certified designs (the exact solve's), they
+            # stay feasible on every design set the certificate's violations make.
             initial = [c.x for c in candidates if c.feasible][: settings.QFT_WARM_STARTS]
+            initial += warm
             includes_screened = False
         return best
 
