@@ -669,16 +669,18 @@ def _sweep(args: argparse.Namespace) -> int:
     except BaseException:  # Ctrl-C too: every finished trial is in the storage, and in the report
         # Unless the study was never made (a bad storage): then the error says why, not this.
         with contextlib.suppress(SpecError):
-            _sweep_report(sweep, space, storage, out, command)
+            _sweep_report(space, storage, out, command)
         raise
-    study = _sweep_report(sweep, space, storage, out, command)
+    study = _sweep_report(space, storage, out, command)
     sweep.progress(f"{len(study.trials)} trial(s) in the study; this run took {seconds:.1f} s")
     sys.stdout.write(sweep.summary(study, storage))
     return EXIT_OK
 
 
-def _sweep_report(sweep, space, storage: str, out: Path, command: str):
+def _sweep_report(space, storage: str, out: Path, command: str):
     """Write the sweep's report from its study (as it is in the storage); the study."""
+    from tuner import sweep
+
     study = sweep.load_study(space.name, storage)
     written = sweep.report(study, out, command=command, storage=storage)
     sweep.progress(f"wrote {len(written)} file(s) into {out}")
