@@ -30,8 +30,8 @@ import numpy as np
 from tuner import files
 from tuner.designers import hinf
 from tuner.designers.hinf.scaling import Scaling
-from tuner.freq.statespace import StateSpace, hinf_norm, mixed_sensitivity, pade_realisation
-from tuner.spec.design import TF
+from tuner.lti.statespace import StateSpace, hinf_norm, mixed_sensitivity, pade_realisation
+from tuner.lti.tf import TF
 from tuner.spec.problem import Loop, Problem, load
 
 ROOT = Path(__file__).resolve().parent.parent

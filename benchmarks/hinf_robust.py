@@ -44,12 +44,13 @@ import numpy as np  # noqa: E402
 from scipy.optimize import differential_evolution  # noqa: E402
 
 from tuner import files  # noqa: E402
+from tuner.certificate.verify import mixed_sensitivity_norms, verify  # noqa: E402
 from tuner.designers import hinf, hinf_robust  # noqa: E402
+from tuner.designs import Design  # noqa: E402
+from tuner.lti.tf import TF  # noqa: E402
 from tuner.spec import problem as problem_mod  # noqa: E402
-from tuner.spec.design import TF, Design  # noqa: E402
 from tuner.spec.problem import Loop  # noqa: E402
 from tuner.spec.specs import QFTSpecs  # noqa: E402
-from tuner.verify import mixed_sensitivity_norms, verify  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEM = "problems/manipulator.toml"

@@ -56,12 +56,12 @@ import slycot  # noqa: E402
 from _timing import best_time  # noqa: E402
 
 from tuner import files  # noqa: E402
+from tuner.certificate.verify import verify  # noqa: E402
 from tuner.designers import hinf  # noqa: E402
 from tuner.designers.base import Stopwatch  # noqa: E402
-from tuner.freq.statespace import GeneralizedPlant, StateSpace, hinf_norm  # noqa: E402
+from tuner.lti.statespace import GeneralizedPlant, StateSpace, hinf_norm  # noqa: E402
 from tuner.spec import problem as problem_mod  # noqa: E402
 from tuner.spec.specs import QFTSpecs  # noqa: E402
-from tuner.verify import verify  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEM = ROOT / "problems" / "manipulator.toml"

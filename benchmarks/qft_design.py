@@ -53,13 +53,14 @@ from scipy.optimize import differential_evolution  # noqa: E402
 
 import tuner  # noqa: E402
 from tuner import files, settings  # noqa: E402
+from tuner.certificate.verify import Certificate, verify  # noqa: E402
 from tuner.designers import qft  # noqa: E402
+from tuner.designs import Design  # noqa: E402
 from tuner.files import json_safe  # noqa: E402
+from tuner.lti.tf import TF  # noqa: E402
 from tuner.spec import problem as problem_mod  # noqa: E402
-from tuner.spec.design import TF, Design  # noqa: E402
 from tuner.spec.problem import Loop  # noqa: E402
 from tuner.spec.specs import ControllerStructure  # noqa: E402
-from tuner.verify import Certificate, verify  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEM = "problems/manipulator.toml"

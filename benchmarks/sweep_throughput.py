@@ -30,7 +30,8 @@ import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import tuner  # noqa: E402
-from tuner import files, sweep  # noqa: E402
+from tuner import files  # noqa: E402
+from tuner.runs import sweep  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SPACE = ROOT / "problems" / "plans" / "manipulator-sweep.toml"

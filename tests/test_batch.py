@@ -12,8 +12,11 @@ from pathlib import Path
 
 import pytest
 
-from tuner import batch, bench, cli, tables
+from tuner import cli
 from tuner.errors import SpecError
+from tuner.harness import bench
+from tuner.report import tables
+from tuner.runs import batch
 
 PROBLEM = """
 name = "tiny"

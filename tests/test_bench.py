@@ -13,11 +13,13 @@ from pathlib import Path
 
 import pytest
 
-from tuner import bench, tables
+from tuner.certificate.verify import verify
+from tuner.designs import Design
 from tuner.errors import SpecError
+from tuner.harness import bench
+from tuner.lti.tf import TF
+from tuner.report import tables
 from tuner.spec import problem as problem_mod
-from tuner.spec.design import TF, Design
-from tuner.verify import verify
 
 #: PNG signature (PNG specification, section 5.2).
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

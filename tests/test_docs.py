@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from tuner.bench import METHODS
 from tuner.errors import SpecError
+from tuner.harness.bench import METHODS
 from tuner.spec import problem
 from tuner.spec.specs import MAGNITUDE_KINDS
 

@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tuner import plot
 from tuner.errors import SpecError
-from tuner.freq.bounds import bounds
-from tuner.freq.response import freqresp
-from tuner.freq.templates import templates
+from tuner.lti.response import freqresp
+from tuner.qft_charts.bounds import bounds
+from tuner.qft_charts.templates import templates
+from tuner.report import plot
 from tuner.spec import problem
 
 MANIPULATOR = Path(__file__).resolve().parents[1] / "problems" / "manipulator.toml"
@@ -194,7 +194,7 @@ def test_an_unwritable_destination_raises_and_leaves_nothing(tmp_path, joint1_te
 
 
 def test_importing_tuner_plot_does_not_import_matplotlib():
-    code = "import sys, tuner.plot; print('matplotlib' in sys.modules)"
+    code = "import sys, tuner.report.plot; print('matplotlib' in sys.modules)"
     result = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     )

@@ -7,8 +7,8 @@ import control
 import numpy as np
 import pytest
 
-from tuner import reproduce
 from tuner.errors import SpecError
+from tuner.harness import reproduce
 
 
 @pytest.fixture(scope="module")

@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tuner import bench, settings
+from tuner import settings
+from tuner.harness import bench
 from tuner.spec.problem import load
 
 ROOT = Path(__file__).resolve().parent.parent

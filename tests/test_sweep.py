@@ -32,9 +32,11 @@ import pytest
 
 optuna = pytest.importorskip("optuna")
 
-from tuner import bench, cli, sweep  # noqa: E402
-from tuner.spec.design import load_design  # noqa: E402
-from tuner.verify import verify  # noqa: E402
+from tuner import cli  # noqa: E402
+from tuner.certificate.verify import verify  # noqa: E402
+from tuner.designs import load_design  # noqa: E402
+from tuner.harness import bench  # noqa: E402
+from tuner.runs import sweep  # noqa: E402
 
 PROBLEM = """
 name = "tiny"

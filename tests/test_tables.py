@@ -18,8 +18,10 @@ import subprocess
 
 import pytest
 
-from tuner import bench, settings, tables
+from tuner import settings
 from tuner.errors import SpecError
+from tuner.harness import bench
+from tuner.report import tables
 from tuner.spec import problem as problem_mod
 
 TINY = {

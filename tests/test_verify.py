@@ -22,9 +22,10 @@ from scipy.optimize import minimize_scalar
 from scipy.special import lambertw
 
 from tuner import settings
-from tuner.spec.design import TF, Design
+from tuner.certificate.verify import verify
+from tuner.designs import Design
+from tuner.lti.tf import TF
 from tuner.spec.problem import from_dict, load
-from tuner.verify import verify
 
 MANIPULATOR = Path(__file__).resolve().parents[1] / "problems" / "manipulator.toml"
 s = ct.tf("s")

@@ -37,19 +37,20 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from tuner import bench as bench_mod
-from tuner import evaluate as evaluate_mod
-from tuner import tables
-from tuner import verify as verify_mod
+from tuner.certificate import verify as verify_mod
+from tuner.certificate.verify import Certificate, SpecResult, StabilityResult
+from tuner.designs import Design, load_design
 from tuner.errors import SpecError
-from tuner.evaluate import Evaluation
+from tuner.harness import bench as bench_mod
+from tuner.lti.tf import TF
+from tuner.report import tables
+from tuner.scoring import evaluate as evaluate_mod
+from tuner.scoring.evaluate import Evaluation
 from tuner.spec import interop
 from tuner.spec import problem as problem_mod
-from tuner.spec.design import TF, Design, load_design
 from tuner.spec.interop import ClosedLoops
 from tuner.spec.problem import Loop, Problem
 from tuner.spec.specs import ControllerStructure, Objective
-from tuner.verify import Certificate, SpecResult, StabilityResult
 
 __all__ = [
     "TF",

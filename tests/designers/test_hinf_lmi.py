@@ -16,8 +16,8 @@ import pytest
 from tuner.designers.base import Stopwatch
 from tuner.designers.hinf import lmi
 from tuner.designers.hinf.scaling import GammaGrid, Scaling, lqg_balancing
-from tuner.freq.statespace import hinf_norm, mixed_sensitivity
-from tuner.spec.design import TF
+from tuner.lti.statespace import hinf_norm, mixed_sensitivity
+from tuner.lti.tf import TF
 from tuner.spec.problem import load
 
 SP_PLANT = TF((200.0,), tuple(np.polymul([10.0, 1.0], np.polymul([0.05, 1.0], [0.05, 1.0]))))

@@ -34,9 +34,9 @@ from tuner.cli import main
 from tuner.designers import hinf
 from tuner.designers.base import Status
 from tuner.errors import SpecError
-from tuner.freq.statespace import GeneralizedPlant, StateSpace, hinf_norm, mixed_sensitivity
-from tuner.spec import poly
-from tuner.spec.design import TF
+from tuner.lti import poly
+from tuner.lti.statespace import GeneralizedPlant, StateSpace, hinf_norm, mixed_sensitivity
+from tuner.lti.tf import TF
 from tuner.spec.expr import parse
 from tuner.spec.problem import from_dict, load
 

@@ -20,7 +20,7 @@ from tuner.designers import hinf
 from tuner.designers.base import Stopwatch
 from tuner.designers.hinf import riccati
 from tuner.designers.hinf.scaling import GammaGrid, Scaling
-from tuner.freq.statespace import hinf_norm
+from tuner.lti.statespace import hinf_norm
 from tuner.spec.problem import load
 
 OPTIMA = load(Path(__file__).resolve().parents[2] / "problems" / "hinf" / "cases.toml")

@@ -27,15 +27,16 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
+from tuner.certificate.verify import mixed_sensitivity_norms, verify
 from tuner.cli import main
 from tuner.designers import hinf, hinf_robust
 from tuner.designers.hinf_robust import Structure
+from tuner.designs import Design
 from tuner.errors import SpecError
-from tuner.freq.loops import rational_plant
-from tuner.spec.design import TF, Design
+from tuner.lti.loops import rational_plant
+from tuner.lti.tf import TF
 from tuner.spec.problem import from_dict, load
 from tuner.spec.specs import QFTSpecs
-from tuner.verify import mixed_sensitivity_norms, verify
 
 MANIPULATOR = Path(__file__).resolve().parents[2] / "problems" / "manipulator.toml"
 #: S&P Example 2.11 (one plant), and the same plant with a gain k in [0.5, 2].

@@ -16,8 +16,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tuner.designers.hinf.scaling import GammaGrid, Scaling, balance_pair, lqg_balancing
-from tuner.freq.statespace import StateSpace, hinf_norm, mixed_sensitivity
-from tuner.spec.design import TF
+from tuner.lti.statespace import StateSpace, hinf_norm, mixed_sensitivity
+from tuner.lti.tf import TF
 
 #: Skogestad & Postlethwaite's Example 2.11 with a W_T pole at 2000 rad/s.
 PLANT = mixed_sensitivity(

@@ -18,8 +18,8 @@ from tuner.designers.base import Status
 from tuner.designers.hinf import synthesize
 from tuner.designers.hinf.synthesis import ROUTES
 from tuner.errors import SpecError
-from tuner.freq.statespace import GeneralizedPlant, StateSpace, mixed_sensitivity
-from tuner.spec.design import TF
+from tuner.lti.statespace import GeneralizedPlant, StateSpace, mixed_sensitivity
+from tuner.lti.tf import TF
 
 SP_PLANT = TF((200.0,), tuple(np.polymul([10.0, 1.0], np.polymul([0.05, 1.0], [0.05, 1.0]))))
 SP = mixed_sensitivity(SP_PLANT, TF((1 / 1.5, 10.0), (1.0, 1e-3)), TF((1.0,), (1.0,)))

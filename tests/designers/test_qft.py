@@ -30,6 +30,7 @@ import numpy as np
 import pytest
 
 from tuner import settings
+from tuner.certificate.verify import verify
 from tuner.designers import qft
 from tuner.designers.qft import (
     _second_order_start,
@@ -37,12 +38,12 @@ from tuner.designers.qft import (
     design,
     prefilter_structure,
 )
+from tuner.designs import Design
 from tuner.errors import SpecError
-from tuner.freq.response import freqresp
-from tuner.spec.design import TF, Design
+from tuner.lti.response import freqresp
+from tuner.lti.tf import TF
 from tuner.spec.problem import from_dict, load
 from tuner.spec.specs import ControllerStructure, Objective
-from tuner.verify import verify
 
 MANIPULATOR = Path(__file__).resolve().parents[2] / "problems" / "manipulator.toml"
 GAIN = ControllerStructure("gain")

@@ -25,7 +25,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tuner.errors import SpecError
-from tuner.freq.bounds import (
+from tuner.lti.response import freqresp
+from tuner.qft_charts.bounds import (
     Bound,
     bounds,
     forbidden_interval,
@@ -33,8 +34,7 @@ from tuner.freq.bounds import (
     phase_grid,
     tracking_bound,
 )
-from tuner.freq.response import freqresp
-from tuner.freq.templates import templates
+from tuner.qft_charts.templates import templates
 from tuner.spec import problem
 from tuner.spec.specs import magnitude
 

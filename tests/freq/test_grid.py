@@ -13,7 +13,7 @@ import pytest
 from scipy.optimize import brentq
 
 from tuner import settings
-from tuner.freq.grid import crossovers, dense_grid, log_grid
+from tuner.lti.grid import crossovers, dense_grid, log_grid
 
 
 def _bisect_crossover(system: ct.TransferFunction, low: float, high: float) -> float:

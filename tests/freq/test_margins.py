@@ -14,11 +14,11 @@ import control as ct
 import numpy as np
 import pytest
 
-from tuner.freq.margins import margins
+from tuner.certificate.verify import verify
+from tuner.lti.margins import margins
+from tuner.lti.tf import TF
 from tuner.spec import problem
-from tuner.spec.design import TF
 from tuner.spec.expr import parse
-from tuner.verify import verify
 
 MANIPULATOR = Path(__file__).resolve().parents[2] / "problems" / "manipulator.toml"
 GAINS = np.array([1.0, 2.0, 4.0])

@@ -10,8 +10,8 @@ import control as ct
 import numpy as np
 import pytest
 
-from tuner.freq.response import LoopResponse, freqresp
-from tuner.spec.design import TF
+from tuner.lti.response import LoopResponse, freqresp
+from tuner.lti.tf import TF
 from tuner.spec.expr import parse
 
 W = np.logspace(-2, 3, 301)

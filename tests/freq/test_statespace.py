@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 from tuner.errors import SpecError
-from tuner.freq.statespace import (
+from tuner.lti import poly
+from tuner.lti.statespace import (
     GeneralizedPlant,
     StateSpace,
     balanced_reductions,
@@ -33,8 +34,7 @@ from tuner.freq.statespace import (
     stable_split,
     system_balancing,
 )
-from tuner.spec import poly
-from tuner.spec.design import TF
+from tuner.lti.tf import TF
 
 PLANT = TF((200.0,), tuple(np.polymul([10.0, 1.0], np.polymul([0.05, 1.0], [0.05, 1.0]))))
 WS = TF((1 / 1.5, 10.0), (1.0, 1e-3))

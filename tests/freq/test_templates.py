@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from tuner.errors import SpecError
-from tuner.freq.templates import Templates, continuous_phase, templates, wrap_180
+from tuner.qft_charts.templates import Templates, continuous_phase, templates, wrap_180
 from tuner.spec import problem
 from tuner.spec.plant import Samples
 

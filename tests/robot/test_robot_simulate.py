@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from tuner.designers import qft
+from tuner.designs import Design
 from tuner.errors import SpecError
-from tuner.evaluate import score
+from tuner.lti.tf import TF
 from tuner.robot import identify, simulate
-from tuner.spec.design import TF, Design
+from tuner.scoring.evaluate import score
 from tuner.spec.problem import from_dict, load
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -7,8 +7,9 @@ import json
 import numpy as np
 import pytest
 
+from tuner.designs import Design, load_design
 from tuner.errors import SpecError
-from tuner.spec.design import TF, Design, load_design
+from tuner.lti.tf import TF
 from tuner.spec.expr import parse
 
 # Table I of the seed paper, link 1: C = 43.5 + 8.5/s + 5 s = (5 s^2 + 43.5 s + 8.5)/s,
@@ -74,12 +75,12 @@ def test_tf_properties():
 
 
 def test_tf_from_expression():
-    tf = TF.from_expression(parse("43.5 + 8.5/s + 5*s"))
+    tf = parse("43.5 + 8.5/s + 5*s").tf()
     assert tf.to_dict() == PID
     with pytest.raises(SpecError, match=r"expression uses parameters \['K'\]"):
-        TF.from_expression(parse("K/s", ["K"]))
+        parse("K/s", ["K"]).tf()
     with pytest.raises(SpecError, match="a dead time is not allowed here"):
-        TF.from_expression(parse("exp(-s)/s"))
+        parse("exp(-s)/s").tf()
 
 
 @pytest.mark.parametrize(

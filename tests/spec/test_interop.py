@@ -11,9 +11,9 @@ import control
 import numpy as np
 import pytest
 
+from tuner.designs import Design
 from tuner.errors import SpecError
 from tuner.spec import interop
-from tuner.spec.design import Design
 from tuner.spec.problem import from_dict
 
 BOX = {"K": [0.825, 0.975], "T": [0.05, 0.4]}

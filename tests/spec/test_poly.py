@@ -10,7 +10,7 @@ from hypothesis import settings as hsettings
 from hypothesis import strategies as st
 
 from tuner import settings
-from tuner.spec import poly
+from tuner.lti import poly
 
 RNG_SEED = 20240611
 

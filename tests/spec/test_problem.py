@@ -15,9 +15,9 @@ from hypothesis import settings as hsettings
 from hypothesis import strategies as st
 
 from tuner import settings
+from tuner.designs import Design
 from tuner.errors import SpecError
 from tuner.spec import problem
-from tuner.spec.design import Design
 
 MANIPULATOR = Path(__file__).resolve().parents[2] / "problems" / "manipulator.toml"
 

@@ -14,7 +14,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from tuner.verify import Certificate
+from tuner.certificate.verify import Certificate
 
 
 class Status(enum.StrEnum):

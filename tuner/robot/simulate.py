@@ -34,10 +34,11 @@ from scipy.linalg import block_diag
 from scipy.signal import tf2ss
 
 from tuner import settings
+from tuner.designs import Design
 from tuner.errors import SpecError
-from tuner.evaluate import score
+from tuner.lti.tf import TF
 from tuner.robot.model import Robot
-from tuner.spec.design import TF, Design
+from tuner.scoring.evaluate import score
 from tuner.spec.problem import Problem
 
 #: A reference: time -> (r, r') per designed joint.

@@ -20,66 +20,13 @@ from numpy.typing import ArrayLike
 
 from tuner import settings
 from tuner.errors import SpecError
-from tuner.spec import poly
+from tuner.lti import poly
+from tuner.lti.tf import TF, Rational
 
 #: Names an expression may use besides the parameters.
 RESERVED_NAMES = frozenset({"s", "exp"})
 
 _BINARY_OPS = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow)
-
-
-@dataclass(frozen=True)
-class Rational:
-    """A batch of rational functions ``num(s)/den(s) * exp(-delay*s)``.
-
-    Attributes
-    ----------
-    num, den
-        Coefficient batches of shape ``(N, d + 1)``, descending powers of s (N may be 1).
-    delay
-        Dead time per row, shape ``(N,)`` (zeros when there is none).
-    """
-
-    num: poly.FloatArray
-    den: poly.FloatArray
-    delay: poly.FloatArray
-
-    @property
-    def rows(self) -> int:
-        """Number of rows after broadcasting."""
-        return max(self.num.shape[0], self.den.shape[0], self.delay.shape[0])
-
-    def trimmed(self) -> Rational:
-        """The same functions with leading all-zero coefficient columns removed."""
-        return Rational(poly.trim(self.num), poly.trim(self.den), self.delay)
-
-    def __mul__(self, other: Rational) -> Rational:
-        return Rational(
-            poly.mul(self.num, other.num), poly.mul(self.den, other.den), self.delay + other.delay
-        )
-
-    def __truediv__(self, other: Rational) -> Rational:
-        return Rational(
-            poly.mul(self.num, other.den), poly.mul(self.den, other.num), self.delay - other.delay
-        )
-
-    def __add__(self, other: Rational) -> Rational:
-        num = poly.add(poly.mul(self.num, other.den), poly.mul(other.num, self.den))
-        return Rational(num, poly.mul(self.den, other.den), np.maximum(self.delay, other.delay))
-
-    def __neg__(self) -> Rational:
-        return Rational(-self.num, self.den, self.delay)
-
-    def __pow__(self, n: int) -> Rational:
-        if n >= 0:
-            return Rational(poly.power(self.num, n), poly.power(self.den, n), self.delay * n)
-        return Rational(poly.power(self.den, -n), poly.power(self.num, -n), self.delay * n)
-
-    @staticmethod
-    def constant(value: ArrayLike) -> Rational:
-        """A batch of constants (shape ``(N,)`` or scalar)."""
-        values = np.atleast_1d(np.asarray(value, dtype=float))
-        return Rational(values[:, None], np.ones((1, 1)), np.zeros(1))
 
 
 _S = Rational(np.array([[1.0, 0.0]]), np.ones((1, 1)), np.zeros(1))
@@ -137,6 +84,25 @@ class Expression:
         if not (np.all(np.isfinite(result.num)) and np.all(np.isfinite(result.den))):
             raise SpecError(f"expression {self.text!r} has non-finite coefficients at these values")
         return result
+
+    def tf(self) -> TF:
+        """The coefficients of a parameter-free expression without dead time, as a :class:`TF`.
+
+        Raises
+        ------
+        SpecError
+            If the expression has parameters or a dead time.
+        """
+        if self.parameters:
+            raise SpecError(
+                f"expression uses parameters {sorted(self.parameters)}",
+                expected="a fixed transfer function",
+                got=self.text,
+            )
+        if self.has_delay:
+            raise SpecError("a dead time is not allowed here", got=self.text)
+        value = self.evaluate()
+        return TF(tuple(value.num[0].tolist()), tuple(value.den[0].tolist()))
 
 
 def parse(

@@ -19,11 +19,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from tuner.designs import Design
 from tuner.errors import SpecError
-from tuner.spec import poly
+from tuner.lti import poly
+from tuner.lti.tf import TF, Rational
 from tuner.spec import problem as problem_mod
-from tuner.spec.design import TF, Design
-from tuner.spec.expr import Rational
 from tuner.spec.problem import Loop, Problem
 
 if TYPE_CHECKING:

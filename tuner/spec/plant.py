@@ -13,7 +13,8 @@ from scipy.stats import qmc
 
 from tuner import settings
 from tuner.errors import SpecError
-from tuner.spec.expr import Expression, Rational
+from tuner.lti.tf import Rational
+from tuner.spec.expr import Expression
 
 
 @dataclass(frozen=True)

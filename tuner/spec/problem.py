@@ -15,9 +15,10 @@ from typing import Any
 import numpy as np
 
 from tuner import files, settings
+from tuner.designs import Design
 from tuner.errors import SpecError
+from tuner.lti.tf import TF
 from tuner.spec import expr as expr_mod
-from tuner.spec.design import TF, Design
 from tuner.spec.expr import Expression
 from tuner.spec.plant import Family, Parameter, UncertainPlant, check_family
 from tuner.spec.specs import (
@@ -475,6 +476,6 @@ def _transfer(table: _Table, name: str, required: bool = False) -> TF | None:
     if expression is None:
         return None
     try:
-        return TF.from_expression(expression)
+        return expression.tf()
     except SpecError as exc:
         raise exc.located(source=table.source, key=table.key(name)) from None

@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike
 
 from tuner import settings
 from tuner.errors import SpecError
-from tuner.spec import poly
+from tuner.lti import poly
 from tuner.spec.expr import Expression
 
 #: QFT magnitude spec kinds and the closed-loop function each bounds (L = P C).

@@ -64,7 +64,7 @@ from tuner import settings
 from tuner.designers.base import Stopwatch
 from tuner.designers.hinf import riccati, sdp
 from tuner.designers.hinf.scaling import GammaGrid, Outcome, balance_pair
-from tuner.freq.statespace import GeneralizedPlant, StateSpace
+from tuner.lti.statespace import GeneralizedPlant, StateSpace
 
 
 def symmetric_basis(n: int) -> np.ndarray:

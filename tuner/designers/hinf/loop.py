@@ -36,11 +36,14 @@ from typing import Any
 import numpy as np
 
 from tuner import settings
+from tuner.certificate.verify import Certificate, require_hinf_weights, verify
 from tuner.designers.base import Status, Stopwatch, diagnosis
 from tuner.designers.hinf.synthesis import Synthesis, synthesize
+from tuner.designs import Design
 from tuner.errors import SpecError
-from tuner.freq.grid import log_grid
-from tuner.freq.statespace import (
+from tuner.lti import poly
+from tuner.lti.grid import log_grid
+from tuner.lti.statespace import (
     GeneralizedPlant,
     StateSpace,
     balanced_reductions,
@@ -48,12 +51,10 @@ from tuner.freq.statespace import (
     mixed_sensitivity,
     pade_realisation,
 )
-from tuner.spec import poly
-from tuner.spec.design import TF, Design
+from tuner.lti.tf import TF
 from tuner.spec.plant import Parameter, UncertainPlant
 from tuner.spec.problem import Loop
 from tuner.spec.specs import QFTSpecs
-from tuner.verify import Certificate, require_hinf_weights, verify
 
 #: The controller of a record without one (synthesis found none): zero, so the record stays a
 #: valid design file; ``status`` and ``diagnosis`` say why.
@@ -108,7 +109,7 @@ def loop_weights(loop: Loop) -> dict[str, TF | None]:
     """W_S, W_U, W_T of the loop as transfer functions (None where absent)."""
     require_hinf_weights(loop)
     return {
-        name: TF.from_expression(expression) if expression is not None else None
+        name: expression.tf() if expression is not None else None
         for name in ("WS", "WU", "WT")
         for expression in [getattr(loop.hinf, name)]
     }

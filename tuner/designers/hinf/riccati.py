@@ -45,7 +45,7 @@ import scipy.linalg as sla
 from tuner import settings
 from tuner.designers.base import Stopwatch
 from tuner.designers.hinf.scaling import GammaGrid, Outcome
-from tuner.freq.statespace import GeneralizedPlant, StateSpace
+from tuner.lti.statespace import GeneralizedPlant, StateSpace
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from tuner import settings
-from tuner.freq.statespace import GeneralizedPlant, StateSpace, system_balancing
+from tuner.lti.statespace import GeneralizedPlant, StateSpace, system_balancing
 
 
 def _power_of_2(x: np.ndarray | float) -> np.ndarray:

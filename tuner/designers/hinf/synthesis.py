@@ -29,7 +29,7 @@ from tuner.designers.base import Status, Stopwatch
 from tuner.designers.hinf import lmi, riccati
 from tuner.designers.hinf.scaling import GammaGrid, Outcome, Scaling, lqg_balancing
 from tuner.errors import SpecError
-from tuner.freq.statespace import GeneralizedPlant, StateSpace, hinf_norm, system_balancing
+from tuner.lti.statespace import GeneralizedPlant, StateSpace, hinf_norm, system_balancing
 
 #: The routes :func:`synthesize` runs, in order of preference.
 ROUTES = ("lmi", "riccati")

@@ -15,16 +15,16 @@ from pathlib import Path
 from typing import Any
 
 from tuner import files
+from tuner.certificate.verify import verify
 from tuner.errors import SpecError
-from tuner.evaluate import score
+from tuner.scoring.evaluate import score
 from tuner.spec import problem as problem_mod
 from tuner.spec.problem import Problem
-from tuner.verify import verify
 
 INDICES = ("ise", "iae", "itae")
 
 #: Where reproduction files live, next to the package in a source checkout.
-REPRODUCTIONS = Path(__file__).resolve().parent.parent / "problems" / "reproductions"
+REPRODUCTIONS = Path(__file__).resolve().parents[2] / "problems" / "reproductions"
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@
 - :func:`method_steps`, :func:`bench_summary`: every design of a benchmark at the corners, and
   bars of its summary (``tuner bench``).
 
-matplotlib is imported inside the functions (``import tuner.plot`` stays cheap) and drives the
+matplotlib is imported inside the functions (importing this module stays cheap) and drives the
 Agg canvas directly, without pyplot's global state. Every file is written atomically: drawn into
 memory, saved to a temporary file in the target folder (created if missing), then renamed over the
 target, so a failure leaves no partial file.
@@ -34,11 +34,11 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from tuner.freq.bounds import Bound
-    from tuner.freq.response import LoopResponse
-    from tuner.freq.templates import Templates
+    from tuner.designs import Design
+    from tuner.lti.response import LoopResponse
+    from tuner.qft_charts.bounds import Bound
+    from tuner.qft_charts.templates import Templates
     from tuner.robot.simulate import Case
-    from tuner.spec.design import Design
     from tuner.spec.plant import Samples
     from tuner.spec.problem import Loop
 
@@ -127,7 +127,7 @@ def nichols_bounds(
     pathlib.Path
         The written file.
     """
-    from tuner.freq.bounds import intersect
+    from tuner.qft_charts.bounds import intersect
 
     keys = sorted(float(w) for w in bounds_by_w)
     colours = dict(zip(keys, _colours(len(keys)), strict=True))
@@ -266,7 +266,7 @@ def validation(
     pathlib.Path
         The written file.
     """
-    from tuner.freq.response import LoopResponse
+    from tuner.lti.response import LoopResponse
 
     if samples is None:
         samples = loop.plant.dense(settings.PLOT_RANDOM_SAMPLES, settings.PLOT_SEED)
@@ -290,8 +290,8 @@ def validation(
 
 def _validation_grid(loop: Loop, design: Design, plant: Any) -> np.ndarray:
     """Log grid around the family's crossovers, widened to every finite band edge."""
-    from tuner.freq.grid import crossovers, dense_grid, log_grid
-    from tuner.freq.response import LoopResponse
+    from tuner.lti.grid import crossovers, dense_grid, log_grid
+    from tuner.lti.response import LoopResponse
 
     coarse = log_grid(*settings.PLOT_COARSE_GRID)
     gain = LoopResponse.of(plant, design.controller, None, coarse).L
@@ -455,8 +455,8 @@ def step_responses(loop: Loop, design: Design, path: str | Path) -> Path:
 def _plant_steps(plant: Any, design: Design, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit-step outputs of the closed loop at every plant of a batch (rows of NaN where it is
     unstable, not drawn) and which are stable."""
-    from tuner import evaluate
-    from tuner.spec import poly
+    from tuner.lti import poly
+    from tuner.scoring import evaluate
 
     closed = evaluate.closed_loop(plant, design)
     stable = closed.well_posed & poly.hurwitz(closed.den)
@@ -489,7 +489,7 @@ def _tracking_models(loop: Loop, t: np.ndarray) -> list[tuple[str, np.ndarray]]:
 
 def _step(num: np.ndarray, den: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Unit-step response of one proper ``num/den`` (a constant gain needs no realisation)."""
-    from tuner import evaluate
+    from tuner.scoring import evaluate
 
     if den.size == 1:
         return np.full_like(t, num[-1] / den[0])
@@ -633,9 +633,9 @@ def design_figures(
     list of pathlib.Path
         The written files, in the order of :data:`FIGURES`.
     """
-    from tuner.freq.bounds import bounds
-    from tuner.freq.grid import log_grid
-    from tuner.freq.templates import templates
+    from tuner.lti.grid import log_grid
+    from tuner.qft_charts.bounds import bounds
+    from tuner.qft_charts.templates import templates
 
     paths = [Path(folder) / name for name in FIGURES]
     found = templates(loop.plant, _design_frequencies(loop, design, frequencies))
@@ -659,7 +659,7 @@ def _design_frequencies(
     for chosen in given:
         if chosen is not None and len(chosen) > 0:
             return np.asarray(chosen, dtype=float)
-    from tuner.freq.grid import crossovers, log_grid
+    from tuner.lti.grid import crossovers, log_grid
 
     coarse = log_grid(*settings.PLOT_COARSE_GRID)
     cross = crossovers(_nominal_loop(loop, design, coarse)[None, :], coarse)[0]
@@ -670,7 +670,7 @@ def _design_frequencies(
 
 def _nominal_loop(loop: Loop, design: Design, w: np.ndarray) -> np.ndarray:
     """``P0(jw) C(jw)`` of the nominal plant."""
-    from tuner.freq.response import freqresp
+    from tuner.lti.response import freqresp
 
     plant = loop.plant.evaluate(loop.plant.nominal_sample())
     return (freqresp(plant, w) * freqresp(design.controller, w))[0]
@@ -695,8 +695,8 @@ def hinf_sigma(loop: Loop, design: Design, path: str | Path) -> Path:
     The synthesis plant (``design.info["plant"]["parameters"]``, else the nominal) is drawn bold,
     the box corners thin: the weights bound the first, the others show what the uncertainty does.
     """
-    from tuner.freq.grid import log_grid
-    from tuner.freq.response import LoopResponse
+    from tuner.lti.grid import log_grid
+    from tuner.lti.response import LoopResponse
     from tuner.spec.specs import magnitude
 
     family = loop.plant

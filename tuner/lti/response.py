@@ -7,9 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from tuner.spec import poly
-from tuner.spec.design import TF
-from tuner.spec.expr import Rational
+from tuner.lti import poly
+from tuner.lti.tf import TF, Rational
 
 
 def freqresp(system: Rational | TF, w: ArrayLike) -> np.ndarray:

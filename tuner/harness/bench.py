@@ -30,12 +30,14 @@ from typing import Any
 
 import numpy as np
 
-from tuner import __version__, compare, files, settings, tables
+from tuner import __version__, files, settings
 from tuner.designers.base import Status
+from tuner.designs import Design
 from tuner.errors import SpecError
-from tuner.evaluate import evaluate
-from tuner.freq.margins import margins
-from tuner.spec.design import Design
+from tuner.harness import compare
+from tuner.lti.margins import margins
+from tuner.report import tables
+from tuner.scoring.evaluate import evaluate
 from tuner.spec.problem import Loop, Problem
 
 #: The pseudo-method that stands for the loop's reference designs.
@@ -454,7 +456,7 @@ def write_records(
 
 
 def _figures(result: Result, folder: Path, log: Callable[[str], None]) -> list[Path]:
-    from tuner import plot
+    from tuner.report import plot
 
     written = []
     for loop_name, designs in result.designs.items():

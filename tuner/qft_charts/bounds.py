@@ -49,7 +49,7 @@ from numpy.typing import ArrayLike
 
 from tuner import settings
 from tuner.errors import SpecError
-from tuner.freq.templates import Templates
+from tuner.qft_charts.templates import Templates
 from tuner.spec.problem import Loop
 from tuner.spec.specs import MAGNITUDE_KINDS, TrackingSpec, magnitude
 

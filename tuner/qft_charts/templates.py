@@ -19,9 +19,9 @@ from numpy.typing import ArrayLike
 
 from tuner import settings
 from tuner.errors import SpecError
-from tuner.freq.response import freqresp
-from tuner.spec import poly
-from tuner.spec.expr import Rational
+from tuner.lti import poly
+from tuner.lti.response import freqresp
+from tuner.lti.tf import Rational
 from tuner.spec.plant import Samples, UncertainPlant
 
 

@@ -20,14 +20,15 @@ from typing import Any
 import numpy as np
 
 from tuner import settings
+from tuner.designs import Design
 from tuner.errors import SpecError
 from tuner.files import json_safe
-from tuner.freq.grid import crossovers, dense_grid, log_grid
-from tuner.freq.loops import characteristic, rational_plant
-from tuner.freq.response import LoopResponse
-from tuner.spec import poly
-from tuner.spec.design import Design
-from tuner.spec.expr import Expression, Rational
+from tuner.lti import poly
+from tuner.lti.grid import crossovers, dense_grid, log_grid
+from tuner.lti.loops import characteristic, rational_plant
+from tuner.lti.response import LoopResponse
+from tuner.lti.tf import Rational
+from tuner.spec.expr import Expression
 from tuner.spec.plant import Samples
 from tuner.spec.problem import Loop
 from tuner.spec.specs import MAGNITUDE_KINDS, Band

@@ -70,18 +70,19 @@ import cvxpy as cp
 import numpy as np
 
 from tuner import settings
+from tuner.certificate.verify import Certificate, mixed_sensitivity_norms, verify
 from tuner.designers import hinf
 from tuner.designers.base import Status, Stopwatch, diagnosis
+from tuner.designs import Design
 from tuner.errors import SpecError
-from tuner.freq.grid import crossovers, dense_grid, log_grid
-from tuner.freq.loops import rational_plant
-from tuner.freq.response import freqresp
-from tuner.spec import poly
-from tuner.spec.design import TF, Design
+from tuner.lti import poly
+from tuner.lti.grid import crossovers, dense_grid, log_grid
+from tuner.lti.loops import rational_plant
+from tuner.lti.response import freqresp
+from tuner.lti.tf import TF
 from tuner.spec.plant import Samples
 from tuner.spec.problem import Loop
 from tuner.spec.specs import ControllerStructure, QFTSpecs
-from tuner.verify import Certificate, mixed_sensitivity_norms, verify
 
 #: Initial controllers, in the order ``init="auto"`` tries them.
 INITS = ("hinf-reduced", "loop-shaping", "qft")
@@ -257,7 +258,7 @@ class _Weights:
     def __init__(self, loop: Loop) -> None:
         hinf_weights = loop.hinf
         self.tf = {
-            name: TF.from_expression(getattr(hinf_weights, name))
+            name: getattr(hinf_weights, name).tf()
             if getattr(hinf_weights, name) is not None
             else None
             for name in ("WS", "WU", "WT")

@@ -25,8 +25,8 @@ from numpy.typing import ArrayLike
 
 from tuner import settings
 from tuner.errors import SpecError
-from tuner.spec import poly
-from tuner.spec.design import TF
+from tuner.lti import poly
+from tuner.lti.tf import TF
 
 
 @dataclass(frozen=True, eq=False)

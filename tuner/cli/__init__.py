@@ -21,8 +21,8 @@ from pathlib import Path
 from typing import Any
 
 from tuner import __version__, api, files
+from tuner.designs import Design
 from tuner.errors import SpecError, TunerError
-from tuner.spec.design import Design
 from tuner.spec.problem import Loop, Problem
 from tuner.spec.specs import ControllerStructure, Objective
 
@@ -387,7 +387,7 @@ def _plant_option(text: str | None) -> str | dict[str, float]:
 
 
 def _comparison(loop: Loop, record: Design) -> list[dict[str, Any]]:
-    from tuner import compare
+    from tuner.harness import compare
 
     designs = {"tuner": record}
     designs.update({name: ref.design(loop.name) for name, ref in loop.references.items()})
@@ -555,7 +555,7 @@ def _tf_text(tf) -> str:
 
 
 def _plot_design(loop: Loop, record: Design, folder: Path) -> None:
-    from tuner import plot
+    from tuner.report import plot
 
     draw = plot.hinf_figures if record.method == "hinf" else plot.design_figures
     written = draw(loop, record, folder)
@@ -563,7 +563,7 @@ def _plot_design(loop: Loop, record: Design, folder: Path) -> None:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from tuner import reproduce as reproduce_mod
+    from tuner.harness import reproduce as reproduce_mod
 
     reproduction = reproduce_mod.load(args.name)
     records = reproduce_mod.reproduce(reproduction)
@@ -579,7 +579,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from tuner import bench
+    from tuner.harness import bench
 
     problem = api.load(args.problem)
     for option in ("samples", "seed"):
@@ -608,7 +608,8 @@ def _bench(args: argparse.Namespace) -> int:
 def _robot_validation(path: Path, problem: Problem, result, out: Path) -> list[Path]:
     """``tuner bench --robot``: every method's joint designs on the nonlinear robot, as records
     (robot.jsonl) and tables (robot.md/.tex/.csv)."""
-    from tuner import bench, tables
+    from tuner.harness import bench
+    from tuner.report import tables
     from tuner.robot import model as robot_model
     from tuner.robot import simulate
 
@@ -625,7 +626,7 @@ def _table(args: argparse.Namespace) -> int:
 
 
 def _batch(args: argparse.Namespace) -> int:
-    from tuner import batch
+    from tuner.runs import batch
 
     plan = batch.load(args.plan)
     out = args.out if args.out is not None else Path("results") / "batch" / plan.name
@@ -645,7 +646,7 @@ def _batch(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from tuner import sweep
+    from tuner.runs import sweep
 
     if args.space == "show":
         if not args.study:
@@ -679,7 +680,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 def _sweep_report(space, storage: str, out: Path, command: str):
     """Write the sweep's report from its study (as it is in the storage); the study."""
-    from tuner import sweep
+    from tuner.runs import sweep
 
     study = sweep.load_study(space.name, storage)
     written = sweep.report(study, out, command=command, storage=storage)
@@ -937,7 +938,7 @@ def _simulate(args: argparse.Namespace) -> int:
         )
         print(f"tuner: wrote validation.json and README.md in {args.out}", file=sys.stderr)
     if args.plot is not None:
-        from tuner import plot
+        from tuner.report import plot
 
         for case in validation.cases:
             plot.robot_case(case, args.plot / f"{case.scenario.name}.png", robot=robot.name)
@@ -983,6 +984,3 @@ def _validation_text(validation) -> str:
         f"{max(seconds):.2f} s per case\n{_text_table(rows)}"
     )
 
-
-if __name__ == "__main__":
-    sys.exit(main())

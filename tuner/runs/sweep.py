@@ -52,9 +52,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tuner import bench, files, settings, tables
-from tuner.batch import OPTION_PREFIX, Task, Variant, on_dask, variant_problem
+from tuner import files, settings
 from tuner.errors import SpecError
+from tuner.harness import bench
+from tuner.report import tables
+from tuner.runs.batch import OPTION_PREFIX, Task, Variant, on_dask, variant_problem
 from tuner.spec import problem as problem_mod
 
 if TYPE_CHECKING:
@@ -724,7 +726,7 @@ def best(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
 def report(study: optuna.Study, out: str | Path, *, command: str, storage: str) -> list[Path]:
     """Write the trials table (CSV), the best designs (JSON records), the optimisation history
     and Pareto front (PNG) and a Markdown summary into ``out``, every file atomically."""
-    from tuner import plot
+    from tuner.report import plot
 
     out = Path(out)
     table = rows(study)

@@ -42,8 +42,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tuner import __version__, bench, files, settings, tables
+from tuner import __version__, files, settings
 from tuner.errors import SpecError
+from tuner.harness import bench
+from tuner.report import tables
 from tuner.spec import problem as problem_mod
 from tuner.spec.problem import Problem
 

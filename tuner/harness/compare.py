@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from tuner.evaluate import Evaluation, evaluate
-from tuner.spec.design import Design
+from tuner.certificate.verify import verify
+from tuner.designs import Design
+from tuner.scoring.evaluate import Evaluation, evaluate
 from tuner.spec.problem import Loop
-from tuner.verify import verify
 
 #: Step indices summarised per design (worst over the corners and the random plants).
 INDICES = ("ise", "iae", "itae", "overshoot", "settling_time", "peak_effort")

@@ -46,21 +46,17 @@ import numpy as np
 from scipy.stats import qmc
 
 from tuner import settings
+from tuner.certificate.verify import Certificate, verify
 from tuner.designers.base import Status, Stopwatch, diagnosis
+from tuner.designs import Design
 from tuner.errors import SpecError
-from tuner.freq.grid import crossovers
-from tuner.freq.loops import rational_plant
-from tuner.freq.response import freqresp
-from tuner.spec.design import TF, Design
+from tuner.lti.grid import crossovers
+from tuner.lti.loops import rational_plant
+from tuner.lti.response import freqresp
+from tuner.lti.tf import TF
 from tuner.spec.plant import Samples
 from tuner.spec.problem import Loop
-from tuner.spec.specs import (
-    PREFILTER_STRUCTURES,
-    ControllerStructure,
-    Objective,
-    magnitude,
-)
-from tuner.verify import Certificate, verify
+from tuner.spec.specs import PREFILTER_STRUCTURES, ControllerStructure, Objective, magnitude
 
 _LN10 = math.log(10.0)
 #: The C library, for fflush (see _c_stdout_silenced).

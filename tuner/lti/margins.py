@@ -17,11 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from tuner import settings
-from tuner.freq.grid import crossovers, dense_grid, log_grid
-from tuner.freq.response import freqresp
-from tuner.spec import poly
-from tuner.spec.design import TF
-from tuner.spec.expr import Rational
+from tuner.lti import poly
+from tuner.lti.grid import crossovers, dense_grid, log_grid
+from tuner.lti.response import freqresp
+from tuner.lti.tf import TF, Rational
 
 
 @dataclass(frozen=True)

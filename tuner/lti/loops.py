@@ -11,9 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tuner import settings
-from tuner.spec import poly
-from tuner.spec.design import TF
-from tuner.spec.expr import Rational
+from tuner.lti import poly
+from tuner.lti.tf import TF, Rational
 
 
 def rational_plant(plant: Rational) -> tuple[np.ndarray, np.ndarray]:

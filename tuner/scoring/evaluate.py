@@ -41,11 +41,11 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from tuner import settings
+from tuner.designs import Design
 from tuner.errors import SpecError
-from tuner.freq.loops import characteristic, rational_plant
-from tuner.spec import poly
-from tuner.spec.design import TF, Design
-from tuner.spec.expr import Rational
+from tuner.lti import poly
+from tuner.lti.loops import characteristic, rational_plant
+from tuner.lti.tf import TF, Rational
 from tuner.spec.plant import Samples
 from tuner.spec.problem import Loop
 

@@ -1,1 +1,0 @@
-"""Frequency-domain numbers, numpy only: grids and vectorised responses of plant families."""
