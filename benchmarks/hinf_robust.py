@@ -44,7 +44,7 @@ import numpy as np  # noqa: E402
 from scipy.optimize import differential_evolution  # noqa: E402
 
 from tuner import files  # noqa: E402
-from tuner.certificate.verify import mixed_sensitivity_norms, verify  # noqa: E402
+from tuner.certificate import mixed_sensitivity_norms, verify  # noqa: E402
 from tuner.designers import hinf, hinf_robust  # noqa: E402
 from tuner.designs import Design  # noqa: E402
 from tuner.lti.tf import TF  # noqa: E402

@@ -56,7 +56,7 @@ import slycot  # noqa: E402
 from _timing import best_time  # noqa: E402
 
 from tuner import files  # noqa: E402
-from tuner.certificate.verify import verify  # noqa: E402
+from tuner.certificate import verify  # noqa: E402
 from tuner.designers import hinf  # noqa: E402
 from tuner.designers.base import Stopwatch  # noqa: E402
 from tuner.lti.statespace import GeneralizedPlant, StateSpace, hinf_norm  # noqa: E402

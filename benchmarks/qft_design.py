@@ -53,7 +53,7 @@ from scipy.optimize import differential_evolution  # noqa: E402
 
 import tuner  # noqa: E402
 from tuner import files, settings  # noqa: E402
-from tuner.certificate.verify import Certificate, verify  # noqa: E402
+from tuner.certificate import Certificate, verify  # noqa: E402
 from tuner.designers import qft  # noqa: E402
 from tuner.designs import Design  # noqa: E402
 from tuner.files import json_safe  # noqa: E402

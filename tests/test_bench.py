@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from tuner.certificate.verify import verify
+from tuner.certificate import verify
 from tuner.designs import Design
 from tuner.errors import SpecError
 from tuner.harness import bench

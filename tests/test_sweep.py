@@ -33,7 +33,7 @@ import pytest
 optuna = pytest.importorskip("optuna")
 
 from tuner import cli  # noqa: E402
-from tuner.certificate.verify import verify  # noqa: E402
+from tuner.certificate import verify  # noqa: E402
 from tuner.designs import load_design  # noqa: E402
 from tuner.harness import bench  # noqa: E402
 from tuner.runs import sweep  # noqa: E402

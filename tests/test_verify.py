@@ -22,7 +22,7 @@ from scipy.optimize import minimize_scalar
 from scipy.special import lambertw
 
 from tuner import settings
-from tuner.certificate.verify import verify
+from tuner.certificate import verify
 from tuner.designs import Design
 from tuner.lti.tf import TF
 from tuner.spec.problem import from_dict, load

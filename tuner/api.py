@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from tuner.certificate import verify as verify_mod
-from tuner.certificate.verify import Certificate, SpecResult, StabilityResult
+from tuner.certificate import Certificate, SpecResult, StabilityResult
 from tuner.designs import Design, load_design
 from tuner.errors import SpecError
 from tuner.harness import bench as bench_mod

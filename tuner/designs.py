@@ -1,14 +1,19 @@
-"""Designs as plain data: a controller and optional prefilter as transfer-function coefficients.
+"""Design records: what a designer returns, what ``tuner verify`` reads, as plain data.
 
 A design file is JSON with at least ``controller: {num: [...], den: [...]}`` (descending powers of
-s), and optionally ``prefilter`` of the same form, ``method``, ``loop``, ``status`` and whatever a
-designer records besides (certificate, timings, gains), which is kept in ``info``.
+s), and optionally ``prefilter`` of the same form, ``method``, ``loop``, ``status``, ``options``
+(the designer's options as it used them), ``certificate`` (the independent certificate's JSON
+form, with the ``scope`` of specs it judged), ``diagnosis`` (what fails, for a design that is
+not certified) and ``timings``. Every other key is a detail of the method that made it, kept in
+:attr:`Design.details` and written back at the top level, so a file keeps its layout through a
+read and a write. Each designer documents its details (``docs/methods.md``).
 """
 
 from __future__ import annotations
 
+import enum
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,9 +23,38 @@ from tuner.errors import SpecError
 from tuner.lti.tf import TF
 
 
+class Status(enum.StrEnum):
+    """How a design came to be, or how a design run ended."""
+
+    #: The independent certificate (of the designer's scope) passed.
+    CERTIFIED = "certified"
+    #: No design found that passes the certificate; the record's ``diagnosis`` says what fails.
+    INFEASIBLE = "infeasible"
+    #: The solver broke down (not a property of the specs).
+    FAILED = "failed"
+    #: The method does not apply to the loop (it lacks the specs the method needs).
+    SKIPPED = "skipped"
+    #: Not made by a designer: a design file, a reference design, a controller given in code.
+    GIVEN = "given"
+
+
+#: The record's own keys; every other key of a design file is a method detail.
+RECORD_KEYS = (
+    "method",
+    "loop",
+    "status",
+    "controller",
+    "prefilter",
+    "options",
+    "certificate",
+    "diagnosis",
+    "timings",
+)
+
+
 @dataclass(frozen=True)
 class Design:
-    """A design record: what a designer returns and what ``tuner verify`` reads.
+    """A design record.
 
     Attributes
     ----------
@@ -28,34 +62,67 @@ class Design:
         The feedback controller C(s).
     prefilter
         The reference prefilter F(s), if any.
-    method, loop, status
-        Who made it, for which loop, and how it ended (e.g. ``"given"``, ``"certified"``).
-    info
-        Everything else the record holds (certificate, timings, gains), as plain JSON data.
+    method, loop
+        Who made it (a designer's name, ``given``, or ``reference:NAME``) and for which loop.
+    status
+        How it ended (:class:`Status`).
+    options
+        The designer's options as it used them, as plain data (empty for a given design).
+    certificate
+        The independent certificate's JSON form (``Certificate.to_dict()``, with its ``scope``),
+        or None when none was computed.
+    diagnosis
+        What fails, worst first (empty for a certified or given design).
+    timings
+        Wall time per stage of the design run and ``total`` (s).
+    details
+        The method's own facts about the design (gains, norms, iterations), as plain JSON data.
     """
 
     controller: TF
     prefilter: TF | None = None
     method: str = "given"
     loop: str | None = None
-    status: str = "given"
-    info: Mapping[str, Any] = field(default_factory=dict)
+    status: Status = Status.GIVEN
+    options: Mapping[str, Any] = field(default_factory=dict)
+    certificate: Mapping[str, Any] | None = None
+    diagnosis: tuple[Mapping[str, Any], ...] = ()
+    timings: Mapping[str, float] = field(default_factory=dict)
+    details: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        # A status given as text (a record read back, a caller's string) becomes the enum.
+        object.__setattr__(self, "status", _status(self.status, None))
+        object.__setattr__(self, "diagnosis", tuple(self.diagnosis))
+
+    @property
+    def certified(self) -> bool:
+        """Whether the designer's certificate passed."""
+        return self.status is Status.CERTIFIED
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON record."""
+        """The JSON record: the record's keys, then the method's details at the top level."""
         record: dict[str, Any] = {
             "method": self.method,
             "loop": self.loop,
-            "status": self.status,
+            "status": str(self.status),
             "controller": self.controller.to_dict(),
             "prefilter": self.prefilter.to_dict() if self.prefilter else None,
         }
-        record.update(self.info)
+        if self.options:
+            record["options"] = dict(self.options)
+        record.update(self.details)
+        if self.certificate is not None:
+            record["certificate"] = dict(self.certificate)
+        if self.diagnosis:
+            record["diagnosis"] = [dict(item) for item in self.diagnosis]
+        if self.timings:
+            record["timings"] = dict(self.timings)
         return record
 
     @classmethod
     def from_dict(cls, data: object, *, source: str | None = None) -> Design:
-        """Read a design record (unknown keys are kept in ``info``)."""
+        """Read a design record (keys other than the record's are the method's details)."""
         if not isinstance(data, Mapping):
             raise SpecError("a design file must hold a JSON object", source=source, got=data)
         if "controller" not in data:
@@ -63,27 +130,62 @@ class Design:
                 "missing key", source=source, key="controller", expected="{num: [...], den: [...]}"
             )
         controller = TF.from_dict(data["controller"], source=source, key="controller")
-        prefilter = data.get("prefilter")
-        if prefilter is not None:
-            prefilter = TF.from_dict(prefilter, source=source, key="prefilter")
-            if not prefilter.proper:
-                raise SpecError(
-                    "the prefilter is improper",
-                    source=source,
-                    key="prefilter",
-                    got=prefilter.to_dict(),
-                )
-        strings = {}
-        for name, default in (("method", "given"), ("loop", None), ("status", "given")):
-            value = data.get(name, default)
-            if value is not None and not isinstance(value, str):
-                raise SpecError(
-                    "not a string", source=source, key=name, expected="a string", got=value
-                )
-            strings[name] = value
-        known = {"controller", "prefilter", "method", "loop", "status"}
-        info = {k: v for k, v in data.items() if k not in known}
-        return cls(controller, prefilter, info=info, **strings)
+        return cls(
+            controller,
+            _prefilter(data.get("prefilter"), source),
+            method=_string(data, "method", "given", source),
+            loop=_string(data, "loop", None, source),
+            status=_status(data.get("status", "given"), source),
+            options=_table(data, "options", source) or {},
+            certificate=_table(data, "certificate", source),
+            diagnosis=_diagnosis(data.get("diagnosis", ()), source),
+            timings=_table(data, "timings", source) or {},
+            details={k: v for k, v in data.items() if k not in RECORD_KEYS},
+        )
+
+
+def _status(value: object, source: str | None) -> Status:
+    try:
+        return Status(value)
+    except ValueError:
+        raise SpecError(
+            "unknown status", source=source, key="status",
+            expected=f"one of {[str(s) for s in Status]}", got=value,
+        ) from None  # fmt: skip
+
+
+def _prefilter(value: object, source: str | None) -> TF | None:
+    if value is None:
+        return None
+    prefilter = TF.from_dict(value, source=source, key="prefilter")
+    if not prefilter.proper:
+        raise SpecError(
+            "the prefilter is improper", source=source, key="prefilter", got=prefilter.to_dict()
+        )
+    return prefilter
+
+
+def _string(data: Mapping[str, Any], name: str, default: str | None, source: str | None):
+    value = data.get(name, default)
+    if value is not None and not isinstance(value, str):
+        raise SpecError("not a string", source=source, key=name, expected="a string", got=value)
+    return value
+
+
+def _table(data: Mapping[str, Any], name: str, source: str | None) -> Mapping[str, Any] | None:
+    value = data.get(name)
+    if value is not None and not isinstance(value, Mapping):
+        raise SpecError("not a JSON object", source=source, key=name, got=value)
+    return value
+
+
+def _diagnosis(value: object, source: str | None) -> tuple[Mapping[str, Any], ...]:
+    ok = isinstance(value, Sequence) and not isinstance(value, str)
+    if not ok or not all(isinstance(item, Mapping) for item in value):
+        raise SpecError(
+            "not a list of objects", source=source, key="diagnosis", got=value
+        )  # fmt: skip
+    return tuple(value)
 
 
 def load_design(path: str | Path) -> Design:

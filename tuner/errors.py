@@ -64,6 +64,12 @@ class SpecError(TunerError, ValueError):
         return err
 
 
+class UnsupportedProblem(SpecError):
+    """A loop that a design method cannot design for: it lacks the specs the method needs (no
+    ``[qft]`` specs for QFT, no H∞ weights for an H∞ method). The benchmark harness records such a
+    method as skipped for that loop; asked for directly, it is bad input."""
+
+
 def _short_repr(value: object, limit: int = 80) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."

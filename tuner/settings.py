@@ -20,6 +20,11 @@ COEFF_ZERO_RTOL = 1e-12
 #: Order of the Padé approximant that stands in for exp(-tau*s) in poles and step responses.
 PADE_ORDER = 8
 
+# --- Frequency grids -------------------------------------------------------------------------
+#: The coarse grid (low, high rad/s, points) on which every dense grid locates the loops' gain
+#: crossovers (tuner.lti.grid.crossover_range).
+COARSE_GRID = (1e-5, 1e6, 551)
+
 # --- Plant sampling --------------------------------------------------------------------------
 #: Points along every edge of the parameter box (corners included) in dense sample sets.
 EDGE_POINTS = 11
@@ -207,12 +212,10 @@ PLOT_DESIGN_POINTS = 8
 PLOT_DESIGN_DECADES = (2.0, 1.0)
 
 # --- Loop margins (tuner.freq.margins) -------------------------------------------------------
-#: Points of the log grid on which gain/phase crossovers and the |S|, |T| peaks are located, the
-#: decades it spans around the loops' crossovers, and the coarse grid (low, high rad/s, points)
-#: that locates those crossovers.
+#: Points of the log grid on which gain/phase crossovers and the |S|, |T| peaks are located, and
+#: the decades it spans around the loops' crossovers.
 MARGIN_FREQ_POINTS = 4000
 MARGIN_DECADES_AROUND_CROSSOVER = 3.0
-MARGIN_COARSE_GRID = (1e-5, 1e6, 551)
 #: The grid's lowest point times this is searched too, standing in for the w -> 0 limit (where
 #: |T| of an integrating loop reaches 1, whatever its crossover).
 MARGIN_DC_FACTOR = 1e-6

@@ -27,7 +27,7 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from tuner.certificate.verify import mixed_sensitivity_norms, verify
+from tuner.certificate import mixed_sensitivity_norms, verify
 from tuner.cli import main
 from tuner.designers import hinf, hinf_robust
 from tuner.designers.hinf_robust import Structure

@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 
 from tuner import settings
-from tuner.certificate.verify import verify
+from tuner.certificate import verify
 from tuner.designers import qft
 from tuner.designers.qft import (
     _second_order_start,

@@ -14,7 +14,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from tuner.certificate.verify import verify
+from tuner.certificate import verify
 from tuner.lti.margins import margins
 from tuner.lti.tf import TF
 from tuner.spec import problem

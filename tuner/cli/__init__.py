@@ -983,4 +983,3 @@ def _validation_text(validation) -> str:
         f"{len(validation.cases)} case(s), {verdict}; integration {min(seconds):.2f}-"
         f"{max(seconds):.2f} s per case\n{_text_table(rows)}"
     )
-

@@ -1,39 +1,207 @@
-"""What every designer shares: statuses, the diagnosis of a failed certificate, the record.
+"""The designer contract: what every design method is, and what it shares with the others.
 
-A designer formulates, solves, extracts and certifies; it returns a
-:class:`~tuner.spec.design.Design` whose ``status`` is one of :class:`Status` and whose ``info``
-holds the certificate, timings and a diagnosis. Infeasible is a status, never an exception;
-exceptions are for bad input (:class:`~tuner.errors.SpecError`) and crashes.
+A design method is a :class:`Designer`: a ``name``, typed :attr:`~Designer.Options` (built from
+plain data, recorded in every design, sweepable), the certificate ``scope`` its designs answer to,
+``available()`` (can it run here), ``check(loop)`` (does the loop have what it needs) and
+``design(loop, options) -> Design``. The registry (:data:`tuner.designers.DESIGNERS`) holds one
+of each; the command line's choices, option checks, flags, printers and figures, the benchmark
+harness and the docs' tables are derived from it, so adding a method is one package and one line
+there (``docs/methods.md``, "Adding a designer").
+
+A designer formulates, solves and extracts; the certificate judges
+(:func:`tuner.certificate.verify`, in the designer's scope) and :meth:`Designer.record` makes the
+record. Infeasible is a status with a diagnosis, never an exception; exceptions are for bad input
+(:class:`~tuner.errors.SpecError`; :class:`~tuner.errors.UnsupportedProblem` for a loop without the
+specs the method needs) and crashes.
 """
 
 from __future__ import annotations
 
-import enum
+import abc
+import importlib.util
+import math
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
-from tuner.certificate.verify import Certificate
+from tuner.certificate import Certificate, Scope, verify
+from tuner.designers.options import Options
+from tuner.designs import Design, Status
+from tuner.lti.tf import TF
+from tuner.report.text import tf_text
+from tuner.spec.problem import Loop
+
+#: The controller of a record without one (the designer found none): zero, so the record stays
+#: a valid design file; its status and diagnosis say why.
+NO_CONTROLLER = TF((0.0,), (1.0,))
 
 
-class Status(enum.StrEnum):
-    """How a design run ended."""
+@dataclass(frozen=True)
+class Flag:
+    """A ``tuner design`` flag that sets a designer's option.
 
-    #: The independent certificate passed.
-    CERTIFIED = "certified"
-    #: No design found that passes the certificate; ``info["diagnosis"]`` says what fails.
-    INFEASIBLE = "infeasible"
-    #: The solver broke down (not a property of the specs).
-    FAILED = "failed"
+    ``type`` converts the text (None: a switch, true when given); ``repeat``: the flag may be
+    given more than once, and its values form a list.
+    """
+
+    name: str
+    help: str
+    type: Any = str
+    metavar: str | None = None
+    repeat: bool = False
+
+    @property
+    def dest(self) -> str:
+        """The attribute argparse stores it under (``--foo-bar`` -> ``foo_bar``)."""
+        return self.name.lstrip("-").replace("-", "_")
+
+
+#: Flags that more than one designer reads, declared once so that they read alike.
+INTEGRATOR = Flag("--integrator", "lead-lag (qft), order-N (hinf-robust): add an integrator", None)
+FILTER = Flag("--filter", "pid-filter (qft), pid (hinf-robust): fixed derivative filter N", float)
+
+
+@dataclass(frozen=True)
+class Detail:
+    """One documented key of a designer's record details: its name and what it holds."""
+
+    name: str
+    meaning: str
+
+
+class Designer(abc.ABC):
+    """A design method (see the module docstring). Subclasses set the class attributes and
+    implement :meth:`design`."""
+
+    #: The method's name (``tuner design --method NAME``, the registry's key).
+    name: ClassVar[str]
+    #: Its options (an :class:`~tuner.designers.options.Options` subclass).
+    Options: ClassVar[type[Options]]
+    #: The specs its designs answer to (the scope of its certificate).
+    scope: ClassVar[Scope] = Scope.ALL
+    #: The figures ``tuner design --plot`` draws of its designs: ``loop-shaping`` (templates,
+    #: bounds, Nichols chart, validation, steps) or ``mixed-sensitivity`` (weighted
+    #: sensitivities against the weights, steps).
+    figures: ClassVar[str] = "loop-shaping"
+    #: Python packages it needs besides tuner's own (imported only when it designs).
+    requires: ClassVar[tuple[str, ...]] = ()
+    #: Its ``tuner design`` flags.
+    flags: ClassVar[tuple[Flag, ...]] = ()
+    #: The keys of its records' details, documented.
+    details: ClassVar[tuple[Detail, ...]] = ()
+    #: One line on what it does (the docs' table of methods).
+    summary: ClassVar[str] = ""
+
+    def available(self) -> str | None:
+        """Why the method cannot run here (a package it needs is missing), or None."""
+        missing = [p for p in self.requires if importlib.util.find_spec(p) is None]
+        return f"needs {', '.join(missing)} (not installed)" if missing else None
+
+    def check(self, loop: Loop) -> None:
+        """Raise :class:`~tuner.errors.UnsupportedProblem` if ``loop`` lacks what the method
+        needs; by default, a spec of the method's scope."""
+        if self.scope is Scope.QFT:
+            loop.require_qft()
+        elif self.scope is Scope.HINF:
+            loop.require_hinf()
+
+    def options(
+        self, data: Mapping[str, Any] | Options | None = None, *, source: str | None = None
+    ) -> Options:
+        """The method's options from plain data (absent names take their defaults)."""
+        return self.Options.from_dict(data, source=source)
+
+    @abc.abstractmethod
+    def design(self, loop: Loop, options: Options) -> Design:
+        """Design a controller for ``loop`` (which :meth:`check` accepted) with ``options``."""
+
+    def run(
+        self, loop: Loop, options: Mapping[str, Any] | Options | None = None, *,
+        source: str | None = None,
+    ) -> Design:  # fmt: skip
+        """:meth:`check` the loop, build the options, :meth:`design`."""
+        chosen = self.options(options, source=source)
+        self.check(loop)
+        return self.design(loop, chosen)
+
+    def options_from_flags(self, given: Mapping[str, Any]) -> dict[str, Any]:
+        """The options (plain data) of the flags given on the command line (by ``dest``)."""
+        return dict(given)
+
+    def lines(self, loop: Loop, record: Design) -> list[str]:
+        """What ``tuner design`` prints of a record: a headline, then the controller."""
+        seconds = record.timings.get("total", math.nan)
+        lines = [f"{loop.name}: {self.name}: {record.status.upper()}, {seconds:.2f} s"]
+        if record.status is not Status.FAILED:
+            lines.append(f"  C(s) = {tf_text(record.controller)}")
+            if record.prefilter is not None:
+                lines.append(f"  F(s) = {tf_text(record.prefilter)}")
+        return lines + [f"  diagnosis: {item}" for item in record.diagnosis]
+
+    def certify(self, loop: Loop, design: Design) -> Certificate:
+        """The independent certificate of ``design`` in the method's scope."""
+        return verify(loop, design, scope=self.scope)
+
+    def record(
+        self,
+        loop: Loop,
+        controller: TF,
+        options: Options,
+        *,
+        prefilter: TF | None = None,
+        certificate: Certificate | None = None,
+        details: Mapping[str, Any] | None = None,
+        watch: Stopwatch | None = None,
+    ) -> Design:
+        """The record of a design: certified when the certificate (computed here unless given)
+        passes, infeasible with its diagnosis when not."""
+        if certificate is None:
+            certificate = self.certify(loop, Design(controller, prefilter))
+        status = Status.CERTIFIED if certificate.passed else Status.INFEASIBLE
+        return Design(
+            controller, prefilter, method=self.name, loop=loop.name, status=status,
+            options=options.to_dict(), certificate=certificate.to_dict(),
+            diagnosis=() if certificate.passed else tuple(diagnosis(certificate)),
+            timings=watch.totals() if watch is not None else {}, details=dict(details or {}),
+        )  # fmt: skip
+
+    def refusal(
+        self,
+        loop: Loop,
+        options: Options,
+        status: Status,
+        reason: str,
+        *,
+        details: Mapping[str, Any] | None = None,
+        watch: Stopwatch | None = None,
+    ) -> Design:
+        """The record of a run that found no controller (``status`` infeasible or failed)."""
+        return Design(
+            NO_CONTROLLER, method=self.name, loop=loop.name, status=status,
+            options=options.to_dict(), diagnosis=({"spec": "synthesis", "reason": reason},),
+            timings=watch.totals() if watch is not None else {}, details=dict(details or {}),
+        )  # fmt: skip
+
+
+def split_info(info: Mapping[str, Any]) -> dict[str, Any]:
+    """Design fields of a designer's ``info`` dict: certificate, diagnosis, timings, details."""
+    own = ("certificate", "diagnosis", "timings")
+    return {
+        "certificate": info.get("certificate"),
+        "diagnosis": tuple(info.get("diagnosis", ())),
+        "timings": info.get("timings", {}),
+        "details": {k: v for k, v in info.items() if k not in own},
+    }
 
 
 def diagnosis(certificate: Certificate) -> list[dict[str, Any]]:
     """What a failing certificate says, worst first: which spec, where, and by how much.
 
     Each entry has ``spec``, ``margin_db`` (negative: missed by that much), ``frequency`` (rad/s)
-    and ``parameters`` (the worst plant), or for instability ``spec = "stability (poles)"`` with the
-    rightmost pole's real part.
+    and ``parameters`` (the worst plant), or for instability ``spec = "closed-loop poles"`` with
+    the rightmost pole's real part.
     """
     found = []
     stability = certificate.stability
@@ -61,7 +229,7 @@ def diagnosis(certificate: Certificate) -> list[dict[str, Any]]:
 
 
 class Stopwatch:
-    """Accumulates wall time per named stage (``timings`` of a record)."""
+    """Accumulates wall time per named stage (a record's ``timings``)."""
 
     def __init__(self) -> None:
         self.seconds: dict[str, float] = {}

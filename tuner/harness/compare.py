@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from tuner.certificate.verify import verify
+from tuner.certificate import verify
 from tuner.designs import Design
 from tuner.scoring.evaluate import Evaluation, evaluate
 from tuner.spec.problem import Loop

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from tuner import files
-from tuner.certificate.verify import verify
+from tuner.certificate import verify
 from tuner.errors import SpecError
 from tuner.scoring.evaluate import score
 from tuner.spec import problem as problem_mod

@@ -1,10 +1,17 @@
-"""Frequency grids: log-spaced, and the dense grid that spans a family's crossovers."""
+"""Frequency grids: log-spaced, and the one crossover-refined grid that spans a family's loops.
+
+Every dense grid of tuner (the certificate's, the loop margins', the figures', a designer's design
+frequencies) is :func:`crossover_grid`: the loops' gain crossovers located on the one coarse grid
+``settings.COARSE_GRID``, then a log grid spanning decades below the lowest and above the highest.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from tuner import settings
+from tuner.lti.response import freqresp
+from tuner.lti.tf import TF, Rational
 
 
 def log_grid(low: float, high: float, points: int) -> np.ndarray:
@@ -55,3 +62,34 @@ def dense_grid(
     if extra.size:
         low, high = min(low, extra.min() / 10), max(high, extra.max() * 10)
     return np.unique(np.concatenate([log_grid(low, high, points), extra]))
+
+
+def crossover_range(plant: Rational, controller: TF | None = None) -> tuple[float, float]:
+    """The lowest and highest gain crossover of the loops ``plant[i] * controller`` (the plants
+    alone when ``controller`` is None), located on ``settings.COARSE_GRID``; ``(1, 1)`` rad/s
+    when no loop crosses 1 there."""
+    coarse = log_grid(*settings.COARSE_GRID)
+    gain = freqresp(plant, coarse)
+    if controller is not None:
+        gain = gain * freqresp(controller, coarse)
+    with np.errstate(divide="ignore"):  # |L| = 0 somewhere (a zero on the axis) is no crossover
+        found = crossovers(np.broadcast_to(gain, (plant.rows, coarse.size)), coarse)
+    found = found[np.isfinite(found)]
+    return (float(found.min()), float(found.max())) if found.size else (1.0, 1.0)
+
+
+def crossover_grid(
+    plant: Rational,
+    controller: TF | None,
+    *,
+    decades: float,
+    points: int,
+    include: tuple[float, ...] = (),
+    dc_factor: float | None = None,
+) -> np.ndarray:
+    """The dense grid of the loops ``plant[i] * controller``: :func:`dense_grid` around their
+    :func:`crossover_range`, with ``include`` (band edges) inserted, and, with ``dc_factor``,
+    one far-low point ``dc_factor`` times the lowest standing in for the w -> 0 limit."""
+    low, high = crossover_range(plant, controller)
+    w = dense_grid(low, high, decades=decades, points=points, include=include)
+    return w if dc_factor is None else np.concatenate([[w[0] * dc_factor], w])

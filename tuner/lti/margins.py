@@ -18,7 +18,7 @@ import numpy as np
 
 from tuner import settings
 from tuner.lti import poly
-from tuner.lti.grid import crossovers, dense_grid, log_grid
+from tuner.lti.grid import crossover_grid
 from tuner.lti.response import freqresp
 from tuner.lti.tf import TF, Rational
 
@@ -59,17 +59,12 @@ def margin_grid(
     points: int = settings.MARGIN_FREQ_POINTS,
     decades: float = settings.MARGIN_DECADES_AROUND_CROSSOVER,
 ) -> np.ndarray:
-    """Log grid spanning ``decades`` below the lowest and above the highest crossover of the
-    loops (located on ``settings.MARGIN_COARSE_GRID``; 1 rad/s where none crosses), and one
-    far-low point (``settings.MARGIN_DC_FACTOR`` times the lowest) for the w -> 0 limit."""
-    coarse = log_grid(*settings.MARGIN_COARSE_GRID)
-    gain = freqresp(plant, coarse) * freqresp(controller, coarse)
-    with np.errstate(divide="ignore"):  # |L| = 0 somewhere (a zero on the axis) is no crossover
-        found = crossovers(gain, coarse)
-    found = found[np.isfinite(found)]
-    low, high = (found.min(), found.max()) if found.size else (1.0, 1.0)
-    w = dense_grid(low, high, decades=decades, points=points)
-    return np.concatenate([[w[0] * settings.MARGIN_DC_FACTOR], w])
+    """The crossover grid of the loops (:func:`tuner.lti.grid.crossover_grid`), ``decades``
+    around their crossovers, with one far-low point (``settings.MARGIN_DC_FACTOR`` times the
+    lowest) for the w -> 0 limit."""
+    return crossover_grid(
+        plant, controller, decades=decades, points=points, dc_factor=settings.MARGIN_DC_FACTOR
+    )
 
 
 def margins(plant: Rational, controller: TF, w: np.ndarray | None = None) -> Margins:

@@ -33,7 +33,7 @@ import pinocchio as pin
 from tuner import files, settings
 from tuner.errors import SpecError
 from tuner.robot.actuators import Motor
-from tuner.spec.problem import _Table
+from tuner.toml import Table
 
 #: Keys of a motor table, in the order of :class:`Motor`'s fields (Tc is a pair).
 _MOTOR_KEYS = ("Jm", "B", "Tc", "G", "Km", "Kb", "Ra", "u_max")
@@ -186,21 +186,21 @@ def load(path: str | Path) -> Robot:
 
 def from_dict(data: object, *, source: str = "<api>") -> Robot:
     """Validate a robot given as nested mappings (the parsed TOML) and build it."""
-    top = _Table(data, source, "")
+    top = Table(data, source, "")
     name = top.string("name", required=True)
     top.string("description")
-    gravity = _numbers(top, "gravity", 3)
+    gravity = top.numbers("gravity", 3, required=True)
     raw = top.raw("joints", required=True)
     if not isinstance(raw, list) or not raw:
         raise top.error("joints", "wrong type", "a non-empty array of tables [[joints]]", raw)
-    joints = [_joint(_Table(item, source, f"joints[{i + 1}]")) for i, item in enumerate(raw)]
+    joints = [_joint(Table(item, source, f"joints[{i + 1}]")) for i, item in enumerate(raw)]
     top.finish()
     robot = Robot(name, joints, gravity, source=source)
     _check_mass_matrix(robot)
     return robot
 
 
-def _joint(table: _Table) -> Joint:
+def _joint(table: Table) -> Joint:
     name = table.string("name", required=True)
     dh = table.table("dh", required=True)
     d = dh.number("d", required=True)
@@ -210,7 +210,7 @@ def _joint(table: _Table) -> Joint:
     mass = table.number("mass", required=True)
     if mass < 0:
         raise table.error("mass", f"link {name!r}: negative mass", "a mass >= 0", mass)
-    com = _numbers(table, "com", 3)
+    com = table.numbers("com", 3, required=True)
     inertia = _inertia(table, name)
     limits = _interval(table, "limits_deg")
     workspace = _interval(table, "workspace_deg")
@@ -226,30 +226,16 @@ def _joint(table: _Table) -> Joint:
     return Joint(name, d, a, alpha, mass, com, inertia, limits, workspace, motor)
 
 
-def _numbers(table: _Table, key: str, count: int) -> tuple[float, ...]:
-    raw = table.raw(key, required=True)
-    if not isinstance(raw, list) or len(raw) != count:
-        raise table.error(key, "wrong type", f"a list of {count} numbers", raw)
-    values = []
-    for value in raw:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise table.error(key, "wrong type", f"a list of {count} numbers", raw)
-        if not math.isfinite(value):
-            raise table.error(key, "non-finite number", "finite numbers", raw)
-        values.append(float(value))
-    return tuple(values)
-
-
-def _interval(table: _Table, key: str) -> tuple[float, float]:
-    low, high = _numbers(table, key, 2)
+def _interval(table: Table, key: str) -> tuple[float, float]:
+    low, high = table.numbers(key, 2, required=True)
     if not low < high:
         raise table.error(key, "`low < high` must hold", "[low, high] in degrees", [low, high])
     return math.radians(low), math.radians(high)
 
 
-def _inertia(table: _Table, name: str) -> np.ndarray:
+def _inertia(table: Table, name: str) -> np.ndarray:
     """The rotational inertia about the centre of mass, checked positive definite."""
-    ixx, iyy, izz, ixy, iyz, ixz = _numbers(table, "inertia", 6)
+    ixx, iyy, izz, ixy, iyz, ixz = table.numbers("inertia", 6, required=True)
     inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     moments = np.linalg.eigvalsh(inertia)
     if moments[0] <= 0:
@@ -263,11 +249,11 @@ def _inertia(table: _Table, name: str) -> np.ndarray:
     return inertia
 
 
-def _motor(table: _Table, name: str) -> Motor:
+def _motor(table: Table, name: str) -> Motor:
     values = {}
     for key in _MOTOR_KEYS:
         if key == "Tc":
-            tc = _numbers(table, "Tc", 2)
+            tc = table.numbers("Tc", 2, required=True)
             if min(tc) < 0:
                 raise table.error("Tc", f"link {name!r}: negative friction", "magnitudes >= 0", tc)
             values[key] = tc

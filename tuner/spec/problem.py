@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from tuner import files, settings
+from tuner import settings, toml
 from tuner.designs import Design
-from tuner.errors import SpecError
+from tuner.errors import SpecError, UnsupportedProblem
 from tuner.lti.tf import TF
 from tuner.spec import expr as expr_mod
 from tuner.spec.expr import Expression
@@ -31,11 +31,12 @@ from tuner.spec.specs import (
     MagnitudeSpec,
     Objective,
     PublishedValue,
-    QFTOptions,
+    QFTDefaults,
     QFTSpecs,
     TrackingSpec,
     magnitude,
 )
+from tuner.toml import Table
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,21 @@ class Loop:
     hinf: HinfWeights = field(default_factory=HinfWeights)
     evaluate: EvaluateSettings = field(default_factory=EvaluateSettings)
     references: Mapping[str, Reference] = field(default_factory=dict)
+
+    def require_qft(self) -> None:
+        """UnsupportedProblem unless the loop sets at least one QFT spec."""
+        if not self.qft.magnitudes and self.qft.tracking is None:
+            raise UnsupportedProblem(
+                f"loop {self.name!r} has no [qft] specs to design for", key=f"loops.{self.name}.qft"
+            )
+
+    def require_hinf(self) -> None:
+        """UnsupportedProblem unless the loop sets at least one H∞ weight."""
+        if not self.hinf.present:
+            raise UnsupportedProblem(
+                f"loop {self.name!r} has no H∞ weights", key=f"loops.{self.name}.hinf",
+                expected="at least one of WS, WU, WT",
+            )  # fmt: skip
 
     def reference(self, name: str) -> Reference:
         """The reference design ``name``; a clear error lists the known names."""
@@ -101,12 +117,13 @@ def load(path: str | Path) -> Problem:
     SpecError
         If the file cannot be read, is not TOML, or any value is invalid.
     """
-    return from_dict(files.read_toml(path, "problem file"), source=str(path))
+    top = toml.load(path, "problem file")
+    return from_dict(top.data, source=top.source)
 
 
 def from_dict(data: Mapping[str, Any], *, source: str = "<api>") -> Problem:
     """Validate a problem given as nested mappings (the parsed TOML)."""
-    top = _Table(data, source, "")
+    top = Table(data, source, "")
     name = top.string("name", required=True)
     description = top.string("description", default="")
     loops_table = top.table("loops", required=True)
@@ -117,125 +134,22 @@ def from_dict(data: Mapping[str, Any], *, source: str = "<api>") -> Problem:
     return Problem(name=name, loops=loops, description=description, source=source)
 
 
-class _Table:
-    """A view of one TOML table that knows its path and rejects keys nobody read."""
-
-    def __init__(self, data: object, source: str, path: str) -> None:
-        if not isinstance(data, Mapping):
-            raise SpecError(
-                "not a table", source=source, key=path or None, expected="a table", got=data
-            )
-        odd = next((k for k in data if not isinstance(k, str)), None)
-        if odd is not None:
-            raise SpecError("keys must be strings", source=source, key=path or None, got=odd)
-        self.data = data
-        self.source = source
-        self.path = path
-        self.read: set[str] = set()
-
-    def key(self, name: str) -> str:
-        return f"{self.path}.{name}" if self.path else name
-
-    def error(
-        self, name: str, message: str, expected: str | None = None, got: object = None
-    ) -> SpecError:
-        return SpecError(
-            message, source=self.source, key=self.key(name), expected=expected, got=got
-        )
-
-    def keys(self) -> list[str]:
-        return list(self.data.keys())
-
-    def __iter__(self):
-        return iter(self.data)
-
-    def has(self, name: str) -> bool:
-        return name in self.data
-
-    def raw(self, name: str, required: bool = False) -> Any:
-        self.read.add(name)
-        if self.data.get(name) is None:  # absent, or None from a caller of from_dict
-            if required:
-                raise self.error(name, "missing key")
-            return None
-        return self.data[name]
-
-    def table(self, name: str, required: bool = False) -> _Table:
-        value = self.raw(name, required)
-        return _Table({} if value is None else value, self.source, self.key(name))
-
-    def string(self, name: str, required: bool = False, default: str = "") -> str:
-        value = self.raw(name, required)
-        if value is None:
-            return default
-        if not isinstance(value, str):
-            raise self.error(name, "wrong type", expected="a string", got=value)
-        return value
-
-    def number(
-        self,
-        name: str,
-        *,
-        required: bool = False,
-        default: float | None = None,
-        positive: bool = False,
-    ) -> float | None:
-        value = self.raw(name, required)
-        if value is None:
-            return default
-        return _number(value, self, name, positive=positive)
-
-    def integer(self, name: str, default: int, minimum: int = 0) -> int:
-        value = self.raw(name)
-        if value is None:
-            return default
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise self.error(name, "wrong value", expected=f"an integer >= {minimum}", got=value)
-        return value
-
-    def expression(
-        self, name: str, parameters: Iterable[str] = (), required: bool = False
-    ) -> Expression | None:
-        value = self.raw(name, required)
-        if value is None:
-            return None
-        return expr_mod.parse(value, parameters, source=self.source, key=self.key(name))
-
-    def finish(self) -> None:
-        unknown = [k for k in self.data if k not in self.read]
-        if unknown:
-            raise self.error(
-                unknown[0],
-                "unknown key",
-                expected=f"one of {sorted(self.read)}" if self.read else None,
-            )
+def _expression(
+    table: Table, name: str, parameters: Iterable[str] = (), required: bool = False
+) -> Expression | None:
+    """The expression at ``name`` of ``table`` (None when absent), parsed and located."""
+    value = table.raw(name, required)
+    if value is None:
+        return None
+    return expr_mod.parse(value, parameters, source=table.source, key=table.key(name))
 
 
-def _number(value: object, table: _Table, name: str, *, positive: bool = False) -> float:
-    """``value`` as a finite float (positive if asked); errors located at ``table.name``."""
-
-    def fail(message: str, expected: str) -> SpecError:
-        return table.error(name, message, expected, value)
-
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise fail("wrong type", "a number")
-    try:
-        number = float(value)
-    except OverflowError:  # an int too large for a float
-        number = math.inf
-    if not math.isfinite(number):
-        raise fail("non-finite number", "a finite number")
-    if positive and number <= 0:
-        raise fail("wrong value", "a number > 0")
-    return number
-
-
-def _loop(name: str, table: _Table) -> Loop:
+def _loop(name: str, table: Table) -> Loop:
     parameters = _parameters(table)
     names = [p.name for p in parameters]
     given = table.raw("plant", required=True)
     # A family built in code (tuner.spec.interop) is taken as is; text is parsed.
-    expression = given if isinstance(given, Family) else table.expression("plant", names)
+    expression = given if isinstance(given, Family) else _expression(table, "plant", names)
     unused = sorted(set(names) - expression.parameters)
     if unused:
         raise table.error(
@@ -257,7 +171,7 @@ def _loop(name: str, table: _Table) -> Loop:
     return loop
 
 
-def _parameters(table: _Table) -> tuple[Parameter, ...]:
+def _parameters(table: Table) -> tuple[Parameter, ...]:
     box = table.table("parameters")
     result = []
     for pname in box:
@@ -274,7 +188,7 @@ def _parameters(table: _Table) -> tuple[Parameter, ...]:
                 raise box.error(
                     pname, "an interval has two ends", expected="[low, high] or a number", got=value
                 )
-            low, high = (_number(v, box, pname) for v in value)
+            low, high = (box.as_number(pname, v) for v in value)
             if not low < high:
                 raise box.error(
                     pname,
@@ -283,13 +197,13 @@ def _parameters(table: _Table) -> tuple[Parameter, ...]:
                     got=value,
                 )
         else:
-            low = high = _number(value, box, pname)
+            low = high = box.as_number(pname, value)
         result.append(Parameter(pname, low, high))
     box.finish()
     return tuple(result)
 
 
-def _nominal(table: _Table, parameters: tuple[Parameter, ...]) -> tuple[tuple[str, float], ...]:
+def _nominal(table: Table, parameters: tuple[Parameter, ...]) -> tuple[tuple[str, float], ...]:
     given = table.table("nominal")
     nominal = []
     for p in parameters:
@@ -308,7 +222,7 @@ def _nominal(table: _Table, parameters: tuple[Parameter, ...]) -> tuple[tuple[st
     return tuple(nominal)
 
 
-def _band(table: _Table, default_high: float = math.inf) -> Band:
+def _band(table: Table, default_high: float = math.inf) -> Band:
     low = table.number("from", default=0.0)
     high = table.number("up_to", default=default_high, positive=True)
     if low < 0:
@@ -318,22 +232,22 @@ def _band(table: _Table, default_high: float = math.inf) -> Band:
     return Band(low, high)
 
 
-def _fixed_expression(table: _Table, name: str, required: bool = False) -> Expression | None:
+def _fixed_expression(table: Table, name: str, required: bool = False) -> Expression | None:
     """A parameter-free, delay-free expression (a weight, bound or controller)."""
-    expression = table.expression(name, (), required)
+    expression = _expression(table, name, (), required)
     if expression is not None and expression.has_delay:
         raise table.error(name, "a dead time is not allowed here", got=expression.text)
     return expression
 
 
-def _qft(table: _Table) -> QFTSpecs:
+def _qft(table: Table) -> QFTSpecs:
     magnitudes = []
     for kind in MAGNITUDE_KINDS:
         if not table.has(kind):
             continue
         value = table.raw(kind)
         if isinstance(value, Mapping):
-            sub = _Table(value, table.source, table.key(kind))
+            sub = Table(value, table.source, table.key(kind))
             bound_value = sub.raw("bound", required=True)
             band = _band(sub)
         else:
@@ -341,7 +255,7 @@ def _qft(table: _Table) -> QFTSpecs:
         spec_table = sub or table
         bound_key = "bound" if sub else kind
         if kind == "stability":
-            _number(bound_value, spec_table, bound_key, positive=True)
+            spec_table.as_number(bound_key, bound_value, positive=True)
         bound = expr_mod.parse(bound_value, (), source=table.source, key=spec_table.key(bound_key))
         if bound.has_delay:
             raise spec_table.error(bound_key, "a dead time is not allowed here", got=bound.text)
@@ -362,18 +276,18 @@ def _qft(table: _Table) -> QFTSpecs:
     return QFTSpecs(tuple(magnitudes), tracking, options)
 
 
-def _qft_options(table: _Table) -> QFTOptions:
+def _qft_options(table: Table) -> QFTDefaults:
     """``frequencies``, ``controller``, ``prefilter`` and ``objective`` of a ``[qft]`` table."""
     frequencies = None
     raw = table.raw("frequencies")
     if raw is not None:
         if not isinstance(raw, list) or not raw:
             raise table.error("frequencies", "wrong type", "a non-empty list of numbers", raw)
-        frequencies = tuple(sorted({_number(v, table, "frequencies", positive=True) for v in raw}))
+        frequencies = tuple(sorted({table.as_number("frequencies", v, positive=True) for v in raw}))
     controller = None
     raw = table.raw("controller")
     if raw is not None:
-        controller = _located(table, "controller", lambda: controller_structure(raw))
+        controller = _located(table, "controller", lambda: ControllerStructure.parse(raw))
     prefilter = table.string("prefilter", default="") or None
     if prefilter is not None and prefilter not in PREFILTER_STRUCTURES:
         raise table.error(
@@ -381,29 +295,10 @@ def _qft_options(table: _Table) -> QFTOptions:
         )
     raw = table.raw("objective")
     objective = None if raw is None else _located(table, "objective", lambda: Objective.parse(raw))
-    return QFTOptions(frequencies, controller, prefilter, objective)
+    return QFTDefaults(frequencies, controller, prefilter, objective)
 
 
-def controller_structure(value: object) -> ControllerStructure:
-    """A controller structure from a name (``"pid"``) or a table (``{structure = "lead-lag",
-    zeros = 2, poles = 2, integrator = true}``)."""
-    if isinstance(value, str):
-        return ControllerStructure(value)
-    if not isinstance(value, Mapping):
-        raise SpecError("wrong type", expected="a structure name or a table", got=value)
-    sub = _Table(value, "", "")
-    kind = sub.string("structure", required=True)
-    zeros = sub.integer("zeros", 1)
-    poles = sub.integer("poles", 1)
-    integrator = sub.raw("integrator")
-    if integrator is not None and not isinstance(integrator, bool):
-        raise SpecError("integrator", expected="true or false", got=integrator)
-    fixed = sub.number("filter", positive=True)
-    sub.finish()
-    return ControllerStructure(kind, zeros, poles, bool(integrator), fixed)
-
-
-def _located(table: _Table, name: str, build):
+def _located(table: Table, name: str, build):
     try:
         return build()
     except SpecError as exc:
@@ -412,7 +307,7 @@ def _located(table: _Table, name: str, build):
         ) from None
 
 
-def _check_tracking_band(table: _Table, lower: Expression, upper: Expression, band: Band) -> None:
+def _check_tracking_band(table: Table, lower: Expression, upper: Expression, band: Band) -> None:
     """Reject a tracking band whose lower bound exceeds its upper bound somewhere in the band."""
     w = np.logspace(-3, 3, 601)
     w = w[band.mask(w)]
@@ -427,7 +322,7 @@ def _check_tracking_band(table: _Table, lower: Expression, upper: Expression, ba
         )
 
 
-def _hinf(table: _Table) -> HinfWeights:
+def _hinf(table: Table) -> HinfWeights:
     weights = {name: _fixed_expression(table, name) for name in ("WS", "WU", "WT")}
     max_norm = table.number("max_norm", positive=True)
     optimum = None
@@ -445,7 +340,7 @@ def _hinf(table: _Table) -> HinfWeights:
     return HinfWeights(max_norm=max_norm, optimum=optimum, **weights)
 
 
-def _evaluate(table: _Table) -> EvaluateSettings:
+def _evaluate(table: Table) -> EvaluateSettings:
     horizon = table.number("horizon", default=settings.DEFAULT_HORIZON, positive=True)
     samples = table.integer("samples", settings.EVALUATE_RANDOM_SAMPLES)
     seed = table.integer("seed", settings.EVALUATE_SEED)
@@ -456,7 +351,7 @@ def _evaluate(table: _Table) -> EvaluateSettings:
     return EvaluateSettings(horizon=horizon, samples=samples, seed=seed, settling_band=band)
 
 
-def _references(table: _Table) -> dict[str, Reference]:
+def _references(table: Table) -> dict[str, Reference]:
     references = {}
     for rname in table:
         sub = table.table(rname)
@@ -471,7 +366,7 @@ def _references(table: _Table) -> dict[str, Reference]:
     return references
 
 
-def _transfer(table: _Table, name: str, required: bool = False) -> TF | None:
+def _transfer(table: Table, name: str, required: bool = False) -> TF | None:
     expression = _fixed_expression(table, name, required)
     if expression is None:
         return None

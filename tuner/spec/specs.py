@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -12,7 +14,9 @@ from numpy.typing import ArrayLike
 from tuner import settings
 from tuner.errors import SpecError
 from tuner.lti import poly
+from tuner.lti.tf import TF
 from tuner.spec.expr import Expression
+from tuner.toml import Table
 
 #: QFT magnitude spec kinds and the closed-loop function each bounds (L = P C).
 MAGNITUDE_KINDS: dict[str, str] = {
@@ -75,8 +79,8 @@ class TrackingSpec:
     band: Band = Band()
 
 
-#: Controller structures the QFT designer shapes.
-CONTROLLER_STRUCTURES = ("gain", "pid", "pid-filter", "lead-lag")
+#: Controller structures (each designer shapes some of them).
+CONTROLLER_STRUCTURES = ("gain", "pid", "pid-filter", "lead-lag", "order")
 #: Prefilter structures (unit DC gain).
 PREFILTER_STRUCTURES = ("none", "first-order", "second-order")
 #: Objectives of the QFT designer, combinable with weights.
@@ -85,20 +89,23 @@ OBJECTIVES = ("hf-gain", "crossover")
 
 @dataclass(frozen=True)
 class ControllerStructure:
-    """A fixed controller structure.
+    """A fixed controller structure: the one vocabulary of every designer (each shapes some).
 
     Attributes
     ----------
     kind
         ``gain`` (``k``), ``pid`` (``kp + ki/s + kd s``), ``pid-filter``
-        (``kp + ki/s + kd N s/(s + N)``) or ``lead-lag``
-        (``k prod(1 + s/z_i) / prod(1 + s/p_j)``, optionally over ``s``).
+        (``kp + ki/s + kd N s/(s + N)``), ``lead-lag``
+        (``k prod(1 + s/z_i) / prod(1 + s/p_j)``, optionally over ``s``) or ``order``
+        (``X(s)/Y(s)`` with Y monic of degree ``order``, written ``order-N``).
     zeros, poles
         Numbers of real zeros and poles of a lead-lag (``zeros <= poles``).
     integrator
-        Whether a lead-lag has an integrator.
+        Whether a lead-lag or an ``order`` controller has an integrator.
     filter
         A fixed derivative-filter N of ``pid-filter``; None lets the designer choose it.
+    order, proper
+        ``order``: the degree of Y, and whether X may have it too (else strictly proper).
     """
 
     kind: str = "pid"
@@ -106,15 +113,17 @@ class ControllerStructure:
     poles: int = 1
     integrator: bool = False
     filter: float | None = None
+    order: int = 1
+    proper: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in CONTROLLER_STRUCTURES:
             raise SpecError(
                 "unknown controller structure",
-                expected=f"one of {list(CONTROLLER_STRUCTURES)}",
+                expected=f"one of {[*CONTROLLER_STRUCTURES[:-1], 'order-N']}",
                 got=self.kind,
             )
-        for name in ("zeros", "poles"):
+        for name in ("zeros", "poles", "order"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise SpecError(f"`{name} >= 0` must hold", expected="an integer", got=value)
@@ -123,17 +132,65 @@ class ControllerStructure:
                 "a lead-lag needs `1 <= poles` and `zeros <= poles` (a proper controller)",
                 got={"zeros": self.zeros, "poles": self.poles},
             )
+        if self.kind == "order" and not 1 <= self.order <= 99:
+            raise SpecError("`1 <= order <= 99` must hold", got=self.order)
         if self.filter is not None and not (math.isfinite(self.filter) and self.filter > 0):
             raise SpecError("`filter > 0` must hold", expected="a positive number", got=self.filter)
 
+    @classmethod
+    def parse(cls, value: object) -> ControllerStructure:
+        """From a name (``"pid"``, ``"order-4"``) or a table (``{structure = "lead-lag",
+        zeros = 2, poles = 2, integrator = true}``, the form of :meth:`to_dict`)."""
+        if isinstance(value, ControllerStructure):
+            return value
+        if isinstance(value, str):
+            return cls(**_structure_name(value))
+        if not isinstance(value, Mapping):
+            raise SpecError("wrong type", expected="a structure name or a table", got=value)
+        table = Table(value, None, "")
+        named = _structure_name(table.string("structure", required=True))
+        structure = cls(
+            named["kind"],
+            zeros=table.integer("zeros", 1),
+            poles=table.integer("poles", 1),
+            integrator=table.boolean("integrator"),
+            filter=table.number("filter", positive=True),
+            order=table.integer("order", named.get("order", 1), minimum=1),
+            proper=table.boolean("proper"),
+        )
+        table.finish()
+        return structure
+
+    def to_dict(self) -> dict[str, Any]:
+        """The table form (the keys of this kind only)."""
+        keys = {
+            "lead-lag": ("zeros", "poles", "integrator"),
+            "pid-filter": ("filter",),
+            "order": ("order", "proper", "integrator"),
+        }.get(self.kind, ())
+        return {"structure": self.kind, **{k: getattr(self, k) for k in keys}}
+
     def describe(self) -> str:
-        """Short text, e.g. ``lead-lag(2 zeros, 3 poles, integrator)``."""
+        """Short text, e.g. ``lead-lag(2 zeros, 3 poles, integrator)`` or ``order-4``."""
+        extra = ", integrator" if self.integrator else ""
         if self.kind == "lead-lag":
-            extra = ", integrator" if self.integrator else ""
             return f"lead-lag({self.zeros} zeros, {self.poles} poles{extra})"
         if self.kind == "pid-filter" and self.filter is not None:
             return f"pid-filter(N = {self.filter:g})"
+        if self.kind == "order":
+            flags = ", ".join(
+                f for f, on in (("proper", self.proper), ("integrator", self.integrator)) if on
+            )
+            return f"order-{self.order}" + (f"({flags})" if flags else "")
         return self.kind
+
+
+def _structure_name(text: str) -> dict[str, Any]:
+    """``kind`` (and ``order``) of a structure's name; ``order-N`` names an ``order`` structure."""
+    found = re.fullmatch(r"order-([1-9][0-9]?)", text)
+    if found is not None:
+        return {"kind": "order", "order": int(found.group(1))}
+    return {"kind": text}
 
 
 @dataclass(frozen=True)
@@ -185,8 +242,8 @@ class Objective:
 
 
 @dataclass(frozen=True)
-class QFTOptions:
-    """Designer defaults a problem file may set (the CLI options override them)."""
+class QFTDefaults:
+    """The QFT designer's defaults a problem file may set in ``[qft]`` (options override them)."""
 
     frequencies: tuple[float, ...] | None = None
     controller: ControllerStructure | None = None
@@ -200,7 +257,7 @@ class QFTSpecs:
 
     magnitudes: tuple[MagnitudeSpec, ...] = ()
     tracking: TrackingSpec | None = None
-    options: QFTOptions = field(default_factory=QFTOptions)
+    options: QFTDefaults = field(default_factory=QFTDefaults)
 
     def by_kind(self, kind: str) -> MagnitudeSpec | None:
         """The magnitude spec of ``kind``, if the loop sets one."""
@@ -222,6 +279,20 @@ class HinfWeights:
     #: A published optimum of the mixed-sensitivity problem at the nominal plant (data, with its
     #: source): what synthesis is measured against, never an input to it.
     optimum: PublishedValue | None = None
+
+    @property
+    def present(self) -> bool:
+        """Whether at least one weight is set."""
+        return any(w is not None for w in (self.WS, self.WU, self.WT))
+
+    def transfer_functions(self) -> dict[str, TF | None]:
+        """W_S, W_U and W_T as transfer functions (None where absent): the one reading of the
+        weights that every H∞ tool shares."""
+        return {name: None if (w := getattr(self, name)) is None else w.tf() for name in WEIGHTS}
+
+
+#: The mixed-sensitivity weights, in the stack's order (W_S S; W_U C S; W_T T).
+WEIGHTS = ("WS", "WU", "WT")
 
 
 @dataclass(frozen=True)

@@ -36,8 +36,8 @@ from typing import Any
 import numpy as np
 
 from tuner import settings
-from tuner.certificate.verify import Certificate, require_hinf_weights, verify
-from tuner.designers.base import Status, Stopwatch, diagnosis
+from tuner.certificate import Certificate, Scope, verify
+from tuner.designers.base import Status, Stopwatch, diagnosis, split_info
 from tuner.designers.hinf.synthesis import Synthesis, synthesize
 from tuner.designs import Design
 from tuner.errors import SpecError
@@ -54,7 +54,6 @@ from tuner.lti.statespace import (
 from tuner.lti.tf import TF
 from tuner.spec.plant import Parameter, UncertainPlant
 from tuner.spec.problem import Loop
-from tuner.spec.specs import QFTSpecs
 
 #: The controller of a record without one (synthesis found none): zero, so the record stays a
 #: valid design file; ``status`` and ``diagnosis`` say why.
@@ -107,7 +106,7 @@ def _slow_poles(tf: TF, bandwidth: float | None) -> bool:
 
 def loop_weights(loop: Loop) -> dict[str, TF | None]:
     """W_S, W_U, W_T of the loop as transfer functions (None where absent)."""
-    require_hinf_weights(loop)
+    loop.require_hinf()
     return {
         name: expression.tf() if expression is not None else None
         for name in ("WS", "WU", "WT")
@@ -217,7 +216,9 @@ def norm_at(loop: Loop, point: Mapping[str, float], controller: TF) -> float:
     certificate (:func:`tuner.verify.verify`: true weights, exact delay, a dense grid refined
     between points); inf when that loop is unstable."""
     record = Design(controller, method="hinf", loop=loop.name)
-    certificate = verify(_fixed_plant(loop, dict(point)), record, random_samples=0)
+    certificate = verify(
+        _fixed_plant(loop, dict(point)), record, random_samples=0, scope=Scope.HINF
+    )
     if not certificate.stability.passed:
         return math.inf
     return certificate.spec("hinf_norm").value
@@ -271,10 +272,18 @@ def _synthesised(
 
 def _failed(loop: Loop, status: Status, info: dict[str, Any], watch: Stopwatch) -> Design:
     info["timings"] = watch.totals()
-    return Design(_NO_CONTROLLER, method="hinf", loop=loop.name, status=str(status), info=info)
+    return Design(_NO_CONTROLLER, method="hinf", loop=loop.name, status=status, **split_info(info))
 
 
-def design(
+def design(designer, loop: Loop, options) -> Design:
+    """The H∞ design of ``loop`` with ``options`` (a :class:`HinfOptions`)."""
+    record = _design(
+        loop, plant=options.plant, order=options.order, margins=options.synthesis.margins
+    )
+    return dataclasses.replace(record, options=options.to_dict())
+
+
+def _design(
     loop: Loop,
     *,
     plant: str | Mapping[str, float] = "nominal",
@@ -326,13 +335,12 @@ def design(
     if result.status is not Status.CERTIFIED:
         info["diagnosis"] = [{"spec": "synthesis", "reason": result.reason}]
         return _failed(loop, result.status, info, watch)
-    hinf_loop = dataclasses.replace(loop, qft=QFTSpecs())
     controller = built.loop_controller(result.controller)
     info["full_order"] = controller.order
     info["gamma_statespace"] = result.gamma
     if order is not None and order < controller.order:
         with watch.stage("reduction"):
-            controller, reduction = _reduce(hinf_loop, point, controller, order)
+            controller, reduction = _reduce(loop, point, controller, order)
         info["reduction"] = reduction
         if controller is None:
             info["diagnosis"] = [{"spec": "reduction", "reason": reduction["reason"]}]
@@ -340,13 +348,17 @@ def design(
     tf = controller.tf()
     record = Design(tf, method="hinf", loop=loop.name)
     with watch.stage("certificate"):
-        certificate = verify(hinf_loop, record)
-        gamma = norm_at(hinf_loop, point, tf)
-        qft = verify(loop, record) if loop.qft.magnitudes or loop.qft.tracking else None
+        certificate = verify(loop, record, scope=Scope.HINF)
+        gamma = norm_at(loop, point, tf)
+        qft = (
+            verify(loop, record, scope=Scope.QFT)
+            if loop.qft.magnitudes or loop.qft.tracking
+            else None
+        )
     info.update(
         gamma=gamma,
         order=controller.order,
-        worst_case_norm=_worst_case(certificate),
+        **_worst_case(certificate),
         certificate=certificate.to_dict(),
     )
     if qft is not None:
@@ -358,9 +370,12 @@ def design(
     if status is Status.INFEASIBLE:
         info["diagnosis"] = diagnosis(certificate)
     info["timings"] = watch.totals()
-    return Design(tf, method="hinf", loop=loop.name, status=str(status), info=info)
+    return Design(tf, method="hinf", loop=loop.name, status=status, **split_info(info))
 
 
 def _worst_case(certificate: Certificate) -> dict[str, Any]:
     norm = certificate.spec("hinf_norm")
-    return {"value": norm.value, "frequency": norm.frequency, "parameters": norm.parameters}
+    return {
+        "gamma_worst": norm.value,
+        "worst_plant": {"parameters": norm.parameters, "frequency": norm.frequency},
+    }

@@ -1,0 +1,81 @@
+"""The closed loops of a batch of plants on a frequency grid, each function computed once."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import cached_property
+
+import numpy as np
+
+from tuner.designs import Design
+from tuner.lti.response import LoopResponse
+from tuner.lti.tf import Rational
+
+#: Chunk of plant samples evaluated at once on the dense grid. Bounds memory, and keeps each
+#: (chunk x frequencies) complex array near 2 MB, in cache: faster than larger chunks.
+SAMPLE_CHUNK = 32
+
+
+class Closed:
+    """The closed loops of a batch of plants on frequencies ``w``, each computed at most once.
+
+    Every check reads its magnitudes from here, so one evaluation of a batch serves all of them:
+    ``|T|`` is shared by the stability spec and the H∞ norm, ``|F T|`` by both tracking bounds.
+    ``S`` and ``T`` follow :class:`LoopResponse`'s arithmetic, with ``L`` and ``1 + L`` formed
+    once instead of in each property.
+    """
+
+    def __init__(self, w: np.ndarray, P: np.ndarray, C: np.ndarray, F: np.ndarray) -> None:
+        self.w, self.P, self.C, self.F = w, P, C, F
+        self._magnitudes: dict[str, np.ndarray] = {}
+
+    @classmethod
+    def of(cls, plant: Rational, design: Design, w: np.ndarray) -> Closed:
+        """The loops of a plant batch under ``design``."""
+        response = LoopResponse.of(plant, design.controller, design.prefilter, w)
+        return cls(w, response.P, response.C, response.F)
+
+    def at(self, columns: slice) -> Closed:
+        """The same loops at a slice of the frequencies (the open loop is not re-evaluated)."""
+        return Closed(self.w[columns], self.P[:, columns], self.C[:, columns], self.F[:, columns])
+
+    @cached_property
+    def L(self) -> np.ndarray:
+        return self.P * self.C
+
+    @cached_property
+    def _one_plus_L(self) -> np.ndarray:
+        return 1.0 + self.L
+
+    @cached_property
+    def S(self) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return 1.0 / self._one_plus_L
+
+    @cached_property
+    def T(self) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return self.L / self._one_plus_L
+
+    def magnitude(self, function: str) -> np.ndarray:
+        """``|function(jw)|``, shape ``(N, W)``, for a name of :data:`_FUNCTIONS`."""
+        if function not in self._magnitudes:
+            self._magnitudes[function] = np.abs(_FUNCTIONS[function](self))
+        return self._magnitudes[function]
+
+
+#: The closed-loop functions the checks bound, by name (L = P C, S = 1/(1 + L), T = L/(1 + L)).
+_FUNCTIONS: dict[str, Callable[[Closed], np.ndarray]] = {
+    "T": lambda c: c.T,
+    "S": lambda c: c.S,
+    "P S": lambda c: c.P * c.S,
+    "C S": lambda c: c.C * c.S,
+    "F T": lambda c: c.F * c.T,
+}
+
+
+def take(plant: Rational, index: slice, rows: int) -> Rational:
+    def part(a: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(a, (rows, *a.shape[1:]))[index]
+
+    return Rational(part(plant.num), part(plant.den), part(np.atleast_1d(plant.delay)))

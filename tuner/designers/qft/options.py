@@ -1,0 +1,204 @@
+"""The QFT designer's options: what to shape, and every tunable of its search, with defaults."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from tuner.designers.options import Options, option, require, unknown_structure
+from tuner.spec.specs import ControllerStructure, Objective
+
+#: Controller structures the QFT designer shapes.
+STRUCTURES = ("gain", "pid", "pid-filter", "lead-lag")
+
+
+@dataclass(frozen=True)
+class GridOptions(Options):
+    """The automatic design frequencies: log-spaced around the reference frequency (the highest
+    finite spec band edge, else the nominal plant's crossover), with sparse tails."""
+
+    decades_below: float = option(2.0, help="decades below the reference frequency")
+    decades_above: float = option(0.5, help="decades above the reference frequency")
+    points_per_decade: int = option(8, help="points per decade of the main grid")
+    tail_decades: float = option(
+        3.0, help="decades of sparse tails beyond either end (where a high-gain or sluggish "
+        "candidate would put its crossover or low-frequency bump)",
+    )  # fmt: skip
+    tail_points_per_decade: int = option(2, help="points per decade of the tails")
+
+
+@dataclass(frozen=True)
+class ExchangeOptions(Options):
+    """The solve-certify-exchange rounds on the growing design set."""
+
+    exact_rounds: int = option(
+        4, help="exchange rounds of the exact (margin-free) solve from the certified design"
+    )
+    range: tuple[float, float] = option(
+        (1e-6, 1e3), help="frequencies the exchange may add, relative to the reference frequency"
+    )
+    cluster: tuple[float, ...] = option(
+        (0.9, 0.97, 1.0, 1.03, 1.1),
+        help="each violation joins the design set with these neighbours (factors on its frequency)",
+    )
+    template_edge_points: int = option(
+        4, help="template plants: nominal, corners and this many points along every box edge"
+    )
+    margin_db: float = option(
+        0.02, help="every design constraint is tightened by this margin (dB) until certified"
+    )
+    screen_samples: int = option(
+        100, help="random plants of the lighter certificate that screens candidates"
+    )
+    screen_points: int = option(1000, help="frequencies of the lighter certificate")
+    warm_starts: int = option(
+        3, help="starts of a later round: the previous round's best feasible solutions"
+    )
+
+    def __post_init__(self) -> None:
+        low, high = self.range
+        require(0 < low < high, "0 < range[0] < range[1]", "range", self.range)
+        require(self.margin_db >= 0, "margin_db >= 0", "margin_db", self.margin_db)
+
+
+#: IPOPT options of every QFT solve.
+IPOPT = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "ipopt.max_iter": 300,
+    "ipopt.max_cpu_time": 2.0,
+    "ipopt.tol": 1e-8,
+    "ipopt.acceptable_tol": 1e-6,
+    "print_time": False,
+    "show_eval_warnings": False,
+}
+
+#: The first solver of every QFT NLP: casadi's SQP with the dense active-set QP solver qpOASES.
+#: A QFT NLP has a handful of variables and hundreds of inequality constraints, few of them
+#: active: an active-set SQP solves it in about a tenth of IPOPT's time (whose every iteration
+#: factorises the whole KKT system). IPOPT takes over from the same start where the SQP fails.
+SQP = {
+    "qpsol": "qpoases",
+    "qpsol_options": {"printLevel": "none", "error_on_fail": False},
+    # A start that has not converged by then rarely ends anywhere better than the others.
+    "max_iter": 25,
+    # The NLP is not convex: with the Lagrangian Hessian as it is, many starts stop after one
+    # step (the search direction too small). Clipping its negative eigenvalues, and a longer
+    # line search, find the same or better optima from every start of the paper's joints
+    # (PID, PID with filter, lead-lag; measured over the eight screened starts).
+    "convexify_strategy": "eigen-clip",
+    "max_iter_ls": 5,
+    "tol_pr": 1e-9,
+    "tol_du": 1e-9,
+    # Unexpanded: expanding to SX makes each solve faster but costs more to build than a
+    # round's few solves save.
+    "expand": False,
+    "error_on_fail": False,
+    "print_time": False,
+    "print_header": False,
+    "print_iteration": False,
+    "print_status": False,
+    # A failed evaluation (a NaN at an extreme trial point) ends that start; nothing to print.
+    "show_eval_warnings": False,
+}
+
+
+@dataclass(frozen=True)
+class SearchOptions(Options):
+    """The seeded multi-start and its local solves."""
+
+    cloud: int = option(
+        256, help="candidate points (the loop-shaping guess and a Sobol sequence around it) "
+        "screened on the NLP's constraints for starts",
+    )  # fmt: skip
+    screen_penalty: float = option(
+        10.0, help="screening score: objective + this x worst violation (log|.|^2 units)"
+    )
+    start_decades: float = option(
+        2.0, help="the seeded starts fill a box of this many decades either side of the guess"
+    )
+    start_zero_share: float = option(
+        0.25, help="share of the starts in which a zero-allowed gain starts at zero"
+    )
+    floor_tol: float = option(
+        1e-9, help="a start ending within this of the objective's floor ends the multi-start"
+    )
+    value_range: tuple[float, float] = option(
+        (1e-6, 1e6), help="box of every controller and prefilter coefficient variable"
+    )
+    zero_gain: float = option(
+        1e-7, help="a zero-allowed gain (a PID's integral gain) below this is exactly zero"
+    )
+    damping_range: tuple[float, float] = option(
+        (0.3, 5.0), help="damping range of a second-order prefilter"
+    )
+    feasibility_tol: float = option(
+        1e-6, help="a solver's point is feasible when no constraint is violated by more"
+    )
+    ipopt_starts: int = option(
+        2, help="starts handed to IPOPT in a round where the SQP found no feasible point"
+    )
+    ipopt: dict[str, Any] = option(IPOPT, help="IPOPT options (casadi nlpsol)")
+    sqp: dict[str, Any] = option(SQP, help="SQP options (casadi sqpmethod with qpOASES)")
+
+    def __post_init__(self) -> None:
+        for name in ("value_range", "damping_range"):
+            low, high = getattr(self, name)
+            require(0 < low < high, f"0 < {name}[0] < {name}[1]", name, getattr(self, name))
+        require(self.cloud >= 1, "cloud >= 1", "cloud", self.cloud)
+
+
+def _dump_objective(objective: Objective) -> dict[str, float]:
+    return dict(objective.weights)
+
+
+@dataclass(frozen=True)
+class QFTOptions(Options):
+    """Options of the QFT designer (``docs/methods.md``). The loop's ``[qft]`` table may set
+    ``controller``, ``prefilter``, ``objective`` and ``frequencies``; given here, they win."""
+
+    controller: ControllerStructure | None = option(
+        None, help="controller structure (default: the loop's, else pid): a name or a table "
+        "{structure, zeros, poles, integrator, filter}",
+        parse=ControllerStructure.parse, dump=ControllerStructure.to_dict,
+    )  # fmt: skip
+    prefilter: Literal["none", "first-order", "second-order"] | None = option(
+        None, help="prefilter structure (default: the loop's; else, with a tracking spec, the "
+        "simplest that certifies, first then second order)",
+    )  # fmt: skip
+    objective: Objective | None = option(
+        None, help="what to minimise (default hf-gain): a name, 'hf-gain=1,crossover=0.2' or a "
+        "table name -> weight", parse=Objective.parse, dump=_dump_objective,
+    )  # fmt: skip
+    frequencies: tuple[float, ...] | None = option(
+        None, help="design frequencies, rad/s (default: the loop's, else chosen from the specs)"
+    )
+    limits: dict[str, tuple[float, float]] = option(
+        {}, help="limits name -> [low, high] on named controller gains"
+    )
+    template: tuple[dict[str, float], ...] | None = option(
+        None, help="plant points of the templates (default: nominal, corners and box edges)"
+    )
+    starts: int = option(8, help="local solves of the seeded multi-start")
+    seed: int = option(11, help="seed of the starting points")
+    rounds: int = option(12, help="solve-certify-exchange rounds, at most")
+    descend: bool = option(
+        True, help="descend past the first certified design by the exact (margin-free) solve"
+    )
+    grid: GridOptions = option(GridOptions(), help="the automatic design frequencies")
+    exchange: ExchangeOptions = option(ExchangeOptions(), help="the exchange rounds")
+    search: SearchOptions = option(SearchOptions(), help="the multi-start")
+
+    def __post_init__(self) -> None:
+        if self.controller is not None and self.controller.kind not in STRUCTURES:
+            raise unknown_structure(self.controller.kind, "qft", STRUCTURES)
+        for name in ("starts", "rounds"):
+            require(getattr(self, name) >= 1, f"{name} >= 1", name, getattr(self, name))
+        for name, (low, high) in self.limits.items():
+            require(0 < low < high, f"0 < low < high for {name}", "limits", (low, high))
+        if self.frequencies is not None:
+            good = bool(self.frequencies) and all(
+                math.isfinite(w) and w > 0 for w in self.frequencies
+            )
+            require(good, "every frequency > 0", "frequencies", self.frequencies)
