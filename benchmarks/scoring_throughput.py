@@ -31,7 +31,7 @@ from _timing import best_time  # noqa: E402
 
 import tuner  # noqa: E402
 from tuner import files, settings  # noqa: E402
-from tuner.scoring.evaluate import score  # noqa: E402
+from tuner.scoring.family import score  # noqa: E402
 from tuner.spec import problem as problem_mod  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -45,7 +45,7 @@ from tuner.harness import bench as bench_mod
 from tuner.lti.tf import TF
 from tuner.report import tables
 from tuner.scoring import evaluate as evaluate_mod
-from tuner.scoring.evaluate import Evaluation
+from tuner.scoring.family import Evaluation
 from tuner.spec import interop
 from tuner.spec import problem as problem_mod
 from tuner.spec.interop import ClosedLoops

@@ -14,7 +14,7 @@ from tuner.designs import Design
 from tuner.errors import SpecError
 from tuner.lti.tf import TF
 from tuner.robot import identify, simulate
-from tuner.scoring.evaluate import score
+from tuner.scoring.family import score
 from tuner.spec.problem import from_dict, load
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -9,17 +9,17 @@ with the relative error; corrected rows are flagged and compared with their corr
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tuner import files
+from tuner import toml
 from tuner.certificate import verify
 from tuner.errors import SpecError
-from tuner.scoring.evaluate import score
+from tuner.scoring.family import score
 from tuner.spec import problem as problem_mod
 from tuner.spec.problem import Problem
+from tuner.toml import Table
 
 INDICES = ("ise", "iae", "itae")
 
@@ -78,120 +78,103 @@ def resolve(name: str) -> Path:
 def load(name: str) -> Reproduction:
     """Read and validate a reproduction file and the problem it refers to."""
     path = resolve(name)
-    source = str(path)
-    data = files.read_toml(path, "reproduction file")
-    _only(data, {"problem", "links", "variants", "tables"}, source, "")
-    problem = problem_mod.load(path.parent / _get(data, "problem", str, source))
-    links = _get(data, "links", dict, source)
-    variants = _get(data, "variants", dict, source)
-    for variant, loop in variants.items():
+    top = toml.load(path, "reproduction file")
+    problem = problem_mod.load(path.parent / top.string("problem", required=True))
+    links = top.table("links", required=True)
+    link_numbers = {loop: links.integer(loop, minimum=1) for loop in links}
+    variants = top.table("variants", required=True)
+    chosen = {variant: variants.string(variant) for variant in variants}
+    for variant, loop in chosen.items():
         if loop:
-            problem.loop(loop)
-        if not isinstance(loop, str):
-            raise SpecError(
-                "wrong type",
-                source=source,
-                key=f"variants.{variant}",
-                expected='a loop name or ""',
-                got=loop,
-            )
-    tables = tuple(
-        _table(t, problem, source, f"tables[{i}]")
-        for i, t in enumerate(_get(data, "tables", list, source))
-    )
-    return Reproduction(problem, tables, variants, links, source)
+            _located(lambda loop=loop: problem.loop(loop), variants, variant)
+    raw = top.raw("tables", required=True)
+    if not isinstance(raw, list):
+        raise top.error("tables", "wrong type", expected="a list of tables", got=raw)
+    tables = tuple(_table(Table(t, top.source, f"tables[{i}]"), problem) for i, t in enumerate(raw))
+    for table in (top, links, variants):
+        table.finish()
+    return Reproduction(problem, tables, chosen, link_numbers, top.source)
 
 
-def _get(data: Mapping, key: str, kind: type, source: str, where: str = "") -> Any:
-    full = f"{where}.{key}" if where else key
-    if key not in data:
-        raise SpecError("missing key", source=source, key=full)
-    value = data[key]
-    if not isinstance(value, kind):
-        raise SpecError("wrong type", source=source, key=full, expected=kind.__name__, got=value)
-    return value
+def _located(build, table: Table, name: str):
+    try:
+        return build()
+    except SpecError as exc:
+        raise table.error(name, exc.detail, exc.expected, exc.got) from None
 
 
-def _only(data: Mapping, keys: set[str], source: str, where: str) -> None:
-    unknown = sorted(set(data) - keys)
-    if unknown:
-        raise SpecError(
-            "unknown key",
-            source=source,
-            key=f"{where}.{unknown[0]}" if where else unknown[0],
-            expected=f"one of {sorted(keys)}",
-        )
-
-
-def _table(data: Mapping, problem: Problem, source: str, where: str) -> PublishedTable:
-    _only(data, {"id", "title", "reference", "note", "rows", "corrections"}, source, where)
-    rows: dict[str, list[PublishedRow]] = {}
-    for loop_name, printed_rows in _get(data, "rows", dict, source, where).items():
-        loop = problem.loop(loop_name)
-        names = loop.plant.names
-        width = len(names) + len(INDICES)
-        parsed = []
-        for i, row in enumerate(printed_rows):
-            ok = (
-                isinstance(row, list)
-                and len(row) == width
-                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in row)
-            )
-            if not ok:
-                raise SpecError(
-                    "bad row",
-                    source=source,
-                    key=f"{where}.rows.{loop_name}[{i}]",
-                    expected=f"{width} numbers: {[*names, *INDICES]}",
-                    got=row,
-                )
-            params = dict(zip(names, map(float, row[: len(names)]), strict=True))
-            values = dict(zip(INDICES, map(float, row[len(names) :]), strict=True))
-            parsed.append(PublishedRow(params, values, dict(values)))
-        rows[loop_name] = parsed
-    for j, correction in enumerate(data.get("corrections", [])):
-        _apply_correction(correction, rows, source, f"{where}.corrections[{j}]")
-    table_id = _get(data, "id", str, source, where)
-    return PublishedTable(
-        id=table_id,
-        title=_get(data, "title", str, source, where),
-        reference=_get(data, "reference", str, source, where),
-        note=str(data.get("note", "")),
+def _table(table: Table, problem: Problem) -> PublishedTable:
+    rows_table = table.table("rows", required=True)
+    rows = {loop: _rows(rows_table, loop, problem) for loop in rows_table}
+    corrections = table.raw("corrections") or []
+    if not isinstance(corrections, list):
+        raise table.error("corrections", "wrong type", expected="a list of tables", got=corrections)
+    for j, correction in enumerate(corrections):
+        _apply_correction(Table(correction, table.source, table.key(f"corrections[{j}]")), rows)
+    found = PublishedTable(
+        id=table.string("id", required=True),
+        title=table.string("title", required=True),
+        reference=table.string("reference", required=True),
+        note=table.string("note"),
         rows=rows,
     )
+    rows_table.finish()
+    table.finish()
+    return found
 
 
-def _apply_correction(
-    data: Mapping, rows: dict[str, list[PublishedRow]], source: str, where: str
-) -> None:
-    _only(data, {"loop", "swap_columns", "swap_rows", "rows", "note"}, source, where)
-    loop = _get(data, "loop", str, source, where)
-    note = str(data.get("note", ""))
+def _rows(table: Table, loop_name: str, problem: Problem) -> list[PublishedRow]:
+    """The printed rows of one loop: parameter values, then the indices."""
+    names = _located(lambda: problem.loop(loop_name), table, loop_name).plant.names
+    width = len(names) + len(INDICES)
+    printed = table.raw(loop_name)
+    parsed = []
+    for i, row in enumerate(printed if isinstance(printed, list) else [printed]):
+        ok = (
+            isinstance(row, list)
+            and len(row) == width
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in row)
+        )
+        if not ok:
+            expected = f"{width} numbers: {[*names, *INDICES]}"
+            raise table.error(f"{loop_name}[{i}]", "bad row", expected=expected, got=row)
+        params = dict(zip(names, map(float, row[: len(names)]), strict=True))
+        values = dict(zip(INDICES, map(float, row[len(names) :]), strict=True))
+        parsed.append(PublishedRow(params, values, dict(values)))
+    return parsed
+
+
+def _apply_correction(table: Table, rows: dict[str, list[PublishedRow]]) -> None:
+    loop = table.string("loop", required=True)
+    note = table.string("note")
     if loop not in rows:
-        raise SpecError("no such loop in this table", source=source, key=f"{where}.loop", got=loop)
-    table = rows[loop]
+        raise table.error("loop", "no such loop in this table", got=loop)
+    published = rows[loop]
 
     def find(point: list) -> int:
-        for i, row in enumerate(table):
+        for i, row in enumerate(published):
             if list(row.parameters.values()) == [float(v) for v in point]:
                 return i
-        raise SpecError("no row at these parameters", source=source, key=where, got=point)
+        raise table.error("rows", "no row at these parameters", got=point)
 
-    if "swap_columns" in data:
-        first, second = data["swap_columns"]
-        for point in _get(data, "rows", list, source, where):
+    if table.has("swap_columns"):
+        first, second = table.raw("swap_columns")
+        for point in table.raw("rows", required=True):
             i = find(point)
-            row = table[i]
+            row = published[i]
             values = dict(row.values)
             values[first], values[second] = values[second], values[first]
-            table[i] = PublishedRow(row.parameters, values, row.printed, note)
-    elif "swap_rows" in data:
-        i, k = (find(point) for point in data["swap_rows"])
-        a, b = table[i], table[k]
-        table[i] = PublishedRow(a.parameters, b.values, a.printed, note)
-        table[k] = PublishedRow(b.parameters, a.values, b.printed, note)
+            published[i] = PublishedRow(row.parameters, values, row.printed, note)
+    elif table.has("swap_rows"):
+        i, k = (find(point) for point in table.raw("swap_rows"))
+        a, b = published[i], published[k]
+        published[i] = PublishedRow(a.parameters, b.values, a.printed, note)
+        published[k] = PublishedRow(b.parameters, a.values, b.printed, note)
     else:
-        raise SpecError("a correction needs swap_columns or swap_rows", source=source, key=where)
+        raise SpecError(
+            "a correction needs swap_columns or swap_rows", source=table.source, key=table.path
+        )
+    table.finish()
 
 
 def reproduce(reproduction: Reproduction) -> list[dict[str, Any]]:

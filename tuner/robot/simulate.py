@@ -38,7 +38,7 @@ from tuner.designs import Design
 from tuner.errors import SpecError
 from tuner.lti.tf import TF
 from tuner.robot.model import Robot
-from tuner.scoring.evaluate import score
+from tuner.scoring.family import score
 from tuner.spec.problem import Problem
 
 #: A reference: time -> (r, r') per designed joint.

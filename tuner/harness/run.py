@@ -1,0 +1,200 @@
+"""The benchmark harness (``tuner bench``): every design method on every loop, scored alike.
+
+For each loop of a problem, each designer of the registry (:data:`tuner.designers.DESIGNERS`)
+designs a controller (``reference`` takes the loop's reference designs, e.g. the paper's), and
+every design is scored on the same footing (:func:`tuner.harness.score.score`). Options of the
+methods are checked before anything runs. A method that does not apply to a loop (it lacks the
+specs the method needs) gives a ``skipped`` record; a designer that crashes, a ``failed`` one;
+neither sinks the other methods' results.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from tuner.designers import DESIGNERS, designer
+from tuner.designers.options import Options
+from tuner.designs import Design, Status
+from tuner.errors import SpecError, UnsupportedProblem
+from tuner.harness.manifest import manifest
+from tuner.harness.score import score
+from tuner.spec.problem import Loop, Problem
+
+#: The pseudo-method that stands for the loop's reference designs.
+REFERENCE = "reference"
+
+
+def available() -> dict[str, str | None]:
+    """Every method name (``reference`` last) -> None if it can run here, else why not."""
+    return {**{name: d.available() for name, d in DESIGNERS.items()}, REFERENCE: None}
+
+
+def choose(names: Sequence[str] | None) -> list[str]:
+    """The methods to run: ``names`` (each must exist and be available) or every available one.
+
+    Raises
+    ------
+    SpecError
+        For an unknown method, or one that cannot run here.
+    """
+    if names is None:
+        return [name for name, why in available().items() if why is None]
+    chosen = []
+    for name in names:
+        if name != REFERENCE:
+            designer(name, key="--methods")
+        if name not in chosen:
+            chosen.append(name)
+    return chosen
+
+
+def method_options(
+    chosen: Sequence[str], given: Mapping[str, Any] | None, *, source: str | None = None
+) -> dict[str, Options]:
+    """Every chosen designer's options, from plain data (checked now: a bad one is an error
+    before anything runs)."""
+    given = dict(given or {})
+    strange = sorted(set(given) - set(chosen))
+    if strange:
+        raise SpecError("options for methods not run", source=source,
+                        expected=f"some of {list(chosen)}", got=strange)  # fmt: skip
+    return {
+        name: DESIGNERS[name].Options.from_dict(
+            given.get(name), source=source, key=f"options.{name}"
+        )
+        for name in chosen
+        if name != REFERENCE
+    }
+
+
+@dataclass
+class Result:
+    """What :func:`run` found: the records, the designs behind them and how the run went."""
+
+    problem: Problem
+    records: list[dict[str, Any]]
+    designs: dict[str, dict[str, Design]]
+    manifest: dict[str, Any]
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def silent(message: str) -> None:
+    """A progress log that says nothing (the default of the functions that take one)."""
+
+
+def run(
+    problem: Problem,
+    methods: Sequence[str] | None = None,
+    *,
+    options: Mapping[str, Mapping[str, Any]] | None = None,
+    samples: int | None = None,
+    seed: int | None = None,
+    loops: Sequence[str] | None = None,
+    log: Callable[[str], None] = silent,
+) -> Result:
+    """Design every loop with every method and score every design alike.
+
+    Parameters
+    ----------
+    problem
+        The problem.
+    methods
+        Method names (default: every available one, see :func:`choose`).
+    options
+        Per method, its options as plain data (e.g. ``{"qft": {"starts": 2}}``).
+    samples, seed
+        Random plants of the step scoring and their seed (default: each loop's ``[evaluate]``).
+    loops
+        Loop names (default: all, in the problem's order).
+    log
+        Receives one progress line per step.
+
+    Returns
+    -------
+    Result
+        One record per (loop, design), in loop then method order (a method's designs in the
+        order it gives them).
+    """
+    chosen = choose(methods)
+    typed = method_options(chosen, options)
+    selected = [problem.loop(name) for name in (loops or list(problem.loops))]
+    started = time.perf_counter()
+    result = Result(problem, [], {loop.name: {} for loop in selected}, {})
+    steps = [(loop, name) for loop in selected for name in chosen]
+    for step, (loop, name) in enumerate(steps, start=1):
+        log(f"[{step}/{len(steps)}] {loop.name}: {name} ...")
+        for outcome in _designs(loop, name, typed.get(name)):
+            record = _record(problem, loop, outcome, samples, seed)
+            if outcome.design is not None and outcome.design.status is not Status.FAILED:
+                result.designs[loop.name][outcome.label] = outcome.design
+            result.records.append(record)
+            log(f"[{step}/{len(steps)}] {loop.name}: {outcome.label} {_verdict(record)}")
+    result.timings = {
+        "design": sum(r["timings"]["design"] for r in result.records),
+        "score": sum(r["timings"]["score"] for r in result.records),
+        "total": time.perf_counter() - started,
+    }
+    names = [loop.name for loop in selected]
+    result.manifest = manifest(problem, chosen, typed, samples, seed, names, available())
+    return result
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    """One design a method gave for a loop, or why it gave none (``status`` skipped/failed)."""
+
+    label: str
+    method: str
+    design: Design | None
+    seconds: float
+    status: Status = Status.GIVEN
+    diagnosis: str = ""
+
+
+def _designs(loop: Loop, name: str, options: Options | None) -> list[_Outcome]:
+    """What method ``name`` gives on ``loop``: one design, or every reference design."""
+    if name == REFERENCE:
+        return [_Outcome(r, name, ref.design(loop.name), 0.0) for r, ref in loop.references.items()]
+    tic = time.perf_counter()
+    method = DESIGNERS[name]
+    try:
+        method.check(loop)
+        design = method.design(loop, options)
+    except UnsupportedProblem as exc:
+        return [_Outcome(name, name, None, time.perf_counter() - tic, Status.SKIPPED, str(exc))]
+    except Exception as exc:  # a crashing designer must not sink the other methods' results
+        message = f"{type(exc).__name__}: {exc}"
+        return [_Outcome(name, name, None, time.perf_counter() - tic, Status.FAILED, message)]
+    return [_Outcome(name, name, design, time.perf_counter() - tic)]
+
+
+def _record(
+    problem: Problem, loop: Loop, outcome: _Outcome, samples: int | None, seed: int | None
+) -> dict[str, Any]:
+    """The record of one outcome: scored, unless the method gave no design to score."""
+    tic = time.perf_counter()
+    head = {"problem": problem.name, "loop": loop.name, "design": outcome.label}
+    design = outcome.design
+    if design is None:
+        body = {"method": outcome.method, "status": str(outcome.status),
+                "diagnosis": outcome.diagnosis}  # fmt: skip
+    elif design.status is Status.FAILED:
+        # The solver broke down: its controller is a placeholder, not a design.
+        body = {"method": outcome.method, "status": str(design.status),
+                "diagnosis": [dict(d) for d in design.diagnosis]}  # fmt: skip
+    else:
+        body = score(loop, design, samples=samples, seed=seed)
+        body["method"] = outcome.method
+    timings = {"design": outcome.seconds, "score": time.perf_counter() - tic}
+    return {**head, **body, "timings": timings}
+
+
+def _verdict(record: Mapping[str, Any]) -> str:
+    if "certified" not in record:
+        return f"{record['status'].upper()}: {record.get('diagnosis')}"
+    verdict = "certified" if record["certified"] else "not certified"
+    seconds = record["timings"]["design"]
+    return f"{verdict} (design {seconds:.1f} s, scoring {record['timings']['score']:.1f} s)"

@@ -1,0 +1,173 @@
+"""Step-response scores of a design over samples of a plant family (corners, random plants)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from tuner.designs import Design
+from tuner.errors import SpecError
+from tuner.lti import poly
+from tuner.lti.loops import characteristic, rational_plant
+from tuner.lti.tf import TF, Rational
+from tuner.scoring.step import StepIndices, step_indices
+from tuner.spec.plant import Samples
+from tuner.spec.problem import Loop
+
+#: The indices reported per sample (the final value is a property of the loop, not a score).
+_REPORTED = tuple(f for f in fields(StepIndices) if f.name != "final_value")
+
+
+@dataclass(frozen=True)
+class Scores:
+    """Step-response indices of one design on a set of plant samples.
+
+    ``indices`` holds NaN for every sample whose closed loop is not stable (``stable`` False):
+    an unstable loop has no finite index to compare.
+    """
+
+    samples: Samples
+    stable: np.ndarray
+    indices: StepIndices
+
+    def row(self, i: int) -> dict[str, object]:
+        """Sample ``i`` as plain data: parameters, stability and every index."""
+        return {
+            "parameters": self.samples.point(i),
+            "stable": bool(self.stable[i]),
+            "indices": {f.name: float(getattr(self.indices, f.name)[i]) for f in _REPORTED},
+        }
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """Step-response transfer functions of a loop for a batch of plants, over one denominator.
+
+    With ``P = n/d``, ``C = c_n/c_d`` and ``F = f_n/f_d`` (1 without a prefilter) the loop is
+    ``y = F T r``, ``e = F r - y = F S r`` and ``u = C e``; all three share the denominator
+    ``f_d (d c_d + n c_n)``. Rows: one per plant; ``well_posed`` as in
+    :class:`tuner.freq.loops.Characteristic`.
+    """
+
+    den: np.ndarray
+    error: np.ndarray
+    output: np.ndarray
+    effort: np.ndarray
+    well_posed: np.ndarray
+
+
+#: Error signals a loop can be scored on: the loop's own ``F r - y`` where there is a prefilter
+#: (the seed paper's convention), or the tracking error ``r - y`` for every design.
+ERRORS = ("auto", "reference")
+
+
+def closed_loop(plant: Rational, design: Design, *, error: str = "auto") -> ClosedLoop:
+    """The loop's e, y and u transfer functions for a unit step reference, per plant.
+
+    ``error = "auto"``: ``e = F r - y`` (``r - y`` without a prefilter); ``"reference"``:
+    ``e = r - y`` whatever the prefilter, so designs with and without one compare alike.
+    """
+    if error not in ERRORS:
+        raise SpecError("unknown error signal", expected=f"one of {list(ERRORS)}", got=error)
+    num, den = rational_plant(plant)
+    c = design.controller
+    f = design.prefilter or TF((1.0,), (1.0,))
+    closed = characteristic(num, den, c)
+    rows = closed.polynomial.shape[0]
+    shared = poly.mul(closed.polynomial, [f.den])
+    output = poly.mul(poly.mul(num, [c.num]), [f.num])
+    # F r - y = F S r has the numerator d c_d f_n; r - y is 1 - y over the shared denominator.
+    prefiltered = poly.mul(poly.mul(den, [c.den]), [f.num])
+    error_num = poly.add(shared, -output) if error == "reference" else prefiltered
+    parts = (shared, error_num, output, poly.mul(poly.mul(den, [c.num]), [f.num]))
+    den_, error_, output_, effort = (np.broadcast_to(p, (rows, p.shape[1])).copy() for p in parts)
+    return ClosedLoop(den_, error_, output_, effort, closed.well_posed)
+
+
+def score(loop: Loop, design: Design, samples: Samples, *, error: str = "auto") -> Scores:
+    """Step-response indices of ``design`` on ``loop``'s plant at ``samples`` (``error`` as in
+    :func:`closed_loop`)."""
+    loop_tf = closed_loop(loop.plant.evaluate(samples), design, error=error)
+    stable = loop_tf.well_posed & poly.hurwitz(loop_tf.den)
+    n = len(samples)
+    values = {f.name: np.full(n, np.nan) for f in fields(StepIndices)}
+    if np.any(stable):
+        # An unstable or ill-posed row keeps NaN; scoring it would only produce overflow.
+        good = step_indices(
+            loop_tf.den[stable],
+            loop_tf.error[stable],
+            loop_tf.output[stable],
+            loop_tf.effort[stable],
+            loop.evaluate.horizon,
+            settling_band=loop.evaluate.settling_band,
+        )
+        for name, column in values.items():
+            column[stable] = getattr(good, name)
+    return Scores(samples, stable, StepIndices(**values))
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Step-response scores of a design at the corners and over random plants of a loop."""
+
+    horizon: float
+    error_signal: str
+    corners: Scores
+    random: Scores
+    seed: int
+
+    def to_dict(self) -> dict[str, object]:
+        """Plain JSON data: every corner, and the worst and mean over the random plants."""
+        rand = self.random
+        stable = rand.stable
+        summary: dict[str, object] = {
+            "count": len(rand.samples),
+            "seed": self.seed,
+            "unstable": int(np.count_nonzero(~stable)),
+        }
+        worst, mean, worst_at = {}, {}, {}
+        for f in _REPORTED:
+            column = getattr(rand.indices, f.name)[stable]
+            if column.size == 0:
+                worst[f.name] = mean[f.name] = math.nan
+                continue
+            finite = column[np.isfinite(column)]
+            i = int(np.flatnonzero(stable)[np.argmax(column)])
+            worst[f.name] = float(column.max())
+            mean[f.name] = float(finite.mean()) if finite.size == column.size else math.inf
+            worst_at[f.name] = rand.samples.point(i)
+        summary.update(worst=worst, mean=mean, worst_at=worst_at)
+        return {
+            "horizon": self.horizon,
+            "error_signal": self.error_signal,
+            "corners": [self.corners.row(i) for i in range(len(self.corners.samples))],
+            "random": summary,
+        }
+
+
+def evaluate(
+    loop: Loop,
+    design: Design,
+    *,
+    random: int | None = None,
+    seed: int | None = None,
+    error: str = "auto",
+) -> Evaluation:
+    """Score ``design`` on ``loop``: every corner of the box and ``random`` seeded draws.
+
+    Defaults come from the loop's ``[evaluate]`` table. The error is ``e = F r - y`` when the
+    design has a prefilter and ``e = r - y`` otherwise; with ``error = "reference"`` it is
+    ``r - y`` for every design.
+    """
+    count = loop.evaluate.samples if random is None else random
+    seed = loop.evaluate.seed if seed is None else seed
+    prefiltered = design.prefilter is not None and error == "auto"
+    return Evaluation(
+        horizon=loop.evaluate.horizon,
+        error_signal="F r - y" if prefiltered else "r - y",
+        corners=score(loop, design, loop.plant.corners(), error=error),
+        random=score(loop, design, loop.plant.random(count, seed), error=error),
+        seed=seed,
+    )
