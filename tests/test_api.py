@@ -21,7 +21,7 @@ from tuner.cli import EXIT_BAD_INPUT, main
 from tuner.errors import SpecError
 from tuner.spec.specs import ControllerStructure
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[1]
 MANIPULATOR = ROOT / "problems" / "manipulator.toml"
 
 # The paper's tracking bounds (eq. 16) as python-control systems, T_L = 200/((s+4)(s+5)(s+20)).
@@ -66,8 +66,9 @@ def test_full_path_in_code_alone():
     assert "joint1" in text and "ours" in text and "paper" in text and r"\toprule" in text
     # The record and its certificate round-trip through their JSON forms.
     assert api.Design.from_dict(record.to_dict()) == record
-    stored = api.certificate_from_dict(record.info["certificate"])
-    assert stored.to_dict() == record.info["certificate"] and stored.passed
+    stored = api.certificate_from_dict(record.certificate)
+    assert stored.to_dict() == record.certificate and stored.passed
+    assert stored.scope is api.Scope.QFT  # the QFT designer's designs answer to the QFT specs
     assert api.certificate_from_dict(certificate.to_dict()).to_dict() == certificate.to_dict()
     # And the design leaves as python-control systems whose loops agree with control.feedback.
     loops = api.to_control(record, loop, {"K": 0.975, "T": 0.4})
@@ -85,9 +86,10 @@ def test_the_top_level_names_are_the_api():
         assert getattr(tuner, name) is not None
     with pytest.raises(AttributeError):
         tuner.no_such_name  # noqa: B018
-    # The lazily offered names are the API's, less those that name a submodule of tuner.
-    submodules = {"bench", "evaluate", "verify"}
-    assert set(tuner._API_NAMES) == set(api.__all__) - submodules
+    # The verbs are functions (no submodule of tuner shadows them), and every API name is here.
+    for verb in ("verify", "evaluate", "bench", "design", "table", "load", "record"):
+        assert callable(getattr(tuner, verb)) and getattr(tuner, verb) is getattr(api, verb)
+    assert set(tuner.__all__) - {"__version__", "api"} == set(api.__all__)
 
 
 def cli_error(capsys, tmp_path, text):
@@ -125,7 +127,7 @@ def small_loop():
     ("call", "words"),
     [
         (lambda loop: api.design(loop, "pid-magic"), "unknown method"),
-        (lambda loop: api.design(loop, "qft", speed=3), "unknown option(s) of method 'qft'"),
+        (lambda loop: api.design(loop, "qft", speed=3), "options.speed: unknown option 'speed'"),
         (lambda loop: api.design(loop, "qft", starts=0), "`starts >= 1` must hold"),
         (lambda loop: api.design(loop, "qft", controller="fuzzy"), "unknown controller structure"),
         (lambda loop: api.verify(loop, object()), "wrong type"),

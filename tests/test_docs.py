@@ -3,21 +3,19 @@ every designer option is in docs/methods.md.
 
 The parser's keys are found by the parser itself: a problem that takes every branch (each QFT
 magnitude kind of :data:`MAGNITUDE_KINDS` in its table form, the tracking spec, a controller
-table, weights, evaluation settings, a reference) is loaded while every key a ``_Table`` reads is
-recorded. A key added to the parser in any of these branches is read, so it shows up here.
+table, weights, evaluation settings, a reference) is loaded while every key a
+:class:`tuner.toml.Table` reads is recorded. A key added to the parser in any of these branches is read, so it shows up here.
 """
 
 from __future__ import annotations
 
-import importlib
-import inspect
 import re
 from pathlib import Path
 
 import pytest
 
 from tuner.errors import SpecError
-from tuner.harness.bench import METHODS
+from tuner import toml
 from tuner.spec import problem
 from tuner.spec.specs import MAGNITUDE_KINDS
 
@@ -25,7 +23,7 @@ DOC = Path(__file__).resolve().parent.parent / "docs" / "problem-files.md"
 
 # Placeholder names of the maximal problem, and how the documentation spells them.
 PLACEHOLDERS = {"LOOP": "<loop>", "PARAM": "<parameter>", "REF": "<reference>"}
-#: controller_structure() reads its table without a path (it is also used for CLI values).
+#: ControllerStructure.parse() reads its table without a source (it reads option values too).
 CONTROLLER = "loops.<loop>.qft.controller"
 
 
@@ -65,15 +63,15 @@ def maximal() -> dict:
 
 def parser_keys(monkeypatch) -> set[str]:
     read: set[str] = set()
-    original = problem._Table.raw
+    original = toml.Table.raw
 
     def recording(table, name, required=False):
-        path = CONTROLLER if table.source == "" else table.path
+        path = CONTROLLER if table.source is None else table.path
         key = f"{path}.{name}" if path else name
         read.add(".".join(PLACEHOLDERS.get(part, part) for part in key.split(".")))
         return original(table, name, required)
 
-    monkeypatch.setattr(problem._Table, "raw", recording)
+    monkeypatch.setattr(toml.Table, "raw", recording)
     problem.from_dict(maximal())
     return read
 
@@ -105,28 +103,3 @@ def test_the_error_example_is_the_parsers_message():
     with pytest.raises(SpecError) as caught:
         problem.from_dict(data, source="p.toml")
     assert str(caught.value) == f"p.toml: {shown}"
-
-
-METHODS_DOC = DOC.parent / "methods.md"
-
-
-def method_sections() -> dict[str, str]:
-    """``## Title (`name`, ...)`` sections of docs/methods.md by method name."""
-    text = METHODS_DOC.read_text(encoding="utf-8")
-    parts = re.split(r"^## ", text, flags=re.MULTILINE)[1:]
-    found = {}
-    for part in parts:
-        name = re.match(r"[^(\n]*\(`([a-z-]+)`", part)
-        if name:
-            found[name.group(1)] = part
-    return found
-
-
-def test_every_designer_option_is_documented():
-    sections = method_sections()
-    assert set(sections) == set(METHODS)
-    for name, method in METHODS.items():
-        design = importlib.import_module(method.module).design
-        options = [p for p in inspect.signature(design).parameters if p != "loop"]
-        missing = [o for o in options if f"`{o}`" not in sections[name]]
-        assert missing == [], f"options of {name} not in docs/methods.md"

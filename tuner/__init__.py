@@ -1,19 +1,20 @@
 """tuner: automatic robust controller tuning for uncertain plants, with independent certificates.
 
-The public API lives in :mod:`tuner.api`; its names that do not clash with a submodule are also
-here, loaded on first use (so ``import tuner`` and the command line stay fast)::
+The verbs of the command line are functions here (:mod:`tuner.api`), loaded on first use (so
+``import tuner`` and the command line stay fast)::
 
     import tuner
     problem = tuner.load("problems/manipulator.toml")
     record = tuner.design(problem.loop("joint1"), "qft")
-
-``tuner.verify``, ``tuner.evaluate`` and ``tuner.bench`` are the modules behind the command line;
-their API functions are ``tuner.api.verify``, ``tuner.api.evaluate`` and ``tuner.api.bench``.
+    certificate = tuner.verify(problem.loop("joint1"), record)
+    scores = tuner.evaluate(problem.loop("joint1"), record)
+    result = tuner.bench(problem, ["qft", "reference"])
+    print(tuner.table(result.records))
 """
 
 __version__ = "0.1.0"
 
-#: Names of :mod:`tuner.api` offered here (the rest of its ``__all__`` names a submodule).
+#: Names of :mod:`tuner.api` offered here.
 _API_NAMES = (
     "TF",
     "Certificate",
@@ -22,16 +23,23 @@ _API_NAMES = (
     "Evaluation",
     "Loop",
     "Problem",
+    "Scope",
     "SpecError",
+    "Status",
     "as_design",
+    "bench",
     "certificate_from_dict",
+    "compare",
     "design",
+    "evaluate",
+    "figures",
     "load",
     "loop",
     "methods",
     "record",
     "table",
     "to_control",
+    "verify",
     "write_results",
 )
 
@@ -39,7 +47,7 @@ __all__ = ["__version__", "api", *_API_NAMES]
 
 
 def __getattr__(name: str):
-    # PEP 562: the API (and python-control, cvxpy, ... behind it) is imported on first use only.
+    # PEP 562: the API (and python-control, scipy, ... behind it) is imported on first use only.
     if name == "api" or name in _API_NAMES:
         import importlib
 

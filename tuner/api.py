@@ -1,9 +1,8 @@
-"""The public Python API of tuner: load a problem, design, verify, evaluate, bench, tabulate.
+"""The public Python API of tuner: load, design, verify, evaluate, bench, tabulate, draw.
 
-Each function delegates to the module the command line uses (:mod:`tuner.spec.problem`,
-:mod:`tuner.bench`, :mod:`tuner.verify`, :mod:`tuner.evaluate`, :mod:`tuner.tables`), so a bad
-input raises the same :class:`~tuner.errors.SpecError` as ``tuner`` does. Plants, weights and
-controllers may be python-control systems (:mod:`tuner.spec.interop`).
+The facade of the command line's verbs: each function calls the module that does the work, so a
+script gets the same results and the same :class:`~tuner.errors.SpecError` as ``tuner`` does.
+Plants, weights and controllers may be python-control systems (:mod:`tuner.spec.interop`).
 
 Examples
 --------
@@ -30,27 +29,28 @@ With ``C = 1`` the loop ``T = K/(T s^2 + s + K)`` is overdamped over the whole b
 
 from __future__ import annotations
 
-import importlib
-import inspect
-import math
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from tuner.certificate import verify as verify_mod
-from tuner.certificate import Certificate, SpecResult, StabilityResult
-from tuner.designs import Design, load_design
+from tuner.certificate import Certificate, Scope
+from tuner.certificate import verify as certify
+from tuner.designers import designer
+from tuner.designs import Design, Status, load_design
 from tuner.errors import SpecError
-from tuner.harness import bench as bench_mod
+from tuner.harness import layouts, output
+from tuner.harness import reproduce as reproduction
+from tuner.harness import run as harness
+from tuner.harness.records import read_records
+from tuner.harness.score import compare as score_designs
+from tuner.harness.score import score
 from tuner.lti.tf import TF
-from tuner.report import tables
-from tuner.scoring import evaluate as evaluate_mod
-from tuner.scoring.family import Evaluation
+from tuner.scoring import Evaluation
+from tuner.scoring import evaluate as step_scores
 from tuner.spec import interop
 from tuner.spec import problem as problem_mod
 from tuner.spec.interop import ClosedLoops
 from tuner.spec.problem import Loop, Problem
-from tuner.spec.specs import ControllerStructure, Objective
 
 __all__ = [
     "TF",
@@ -60,12 +60,16 @@ __all__ = [
     "Evaluation",
     "Loop",
     "Problem",
+    "Scope",
     "SpecError",
+    "Status",
     "as_design",
     "bench",
     "certificate_from_dict",
+    "compare",
     "design",
     "evaluate",
+    "figures",
     "load",
     "loop",
     "methods",
@@ -109,29 +113,24 @@ def load(source: str | Path | Mapping[str, Any]) -> Problem:
     )
 
 
-def loop(name: str = "loop", **tables_: Any) -> Loop:
+def loop(name: str = "loop", **tables: Any) -> Loop:
     """One loop built in code: keyword arguments are the tables of ``[loops.NAME]``.
 
     Parameters
     ----------
     name
         The loop's name.
-    **tables_
+    **tables
         ``plant`` (an expression, a python-control system, or a callable of the parameters
         returning one), ``parameters``, ``nominal``, ``qft``, ``hinf``, ``evaluate``,
         ``reference``, as in a problem file.
-
-    Raises
-    ------
-    SpecError
-        As for a problem file, keys under ``loops.NAME``.
 
     Examples
     --------
     >>> loop("double", plant="1/s^2", qft={"stability": 1.2}).plant.expression.text
     '1/s^2'
     """
-    return load({"name": name, "loops": {name: tables_}}).loop(name)
+    return load({"name": name, "loops": {name: tables}}).loop(name)
 
 
 def methods() -> dict[str, str | None]:
@@ -142,7 +141,7 @@ def methods() -> dict[str, str | None]:
     >>> sorted(m for m, why in methods().items() if why is None)
     ['hinf', 'hinf-robust', 'qft', 'reference']
     """
-    return bench_mod.available()
+    return harness.available()
 
 
 def design(loop: Loop, method: str = "qft", **options: Any) -> Design:
@@ -153,90 +152,32 @@ def design(loop: Loop, method: str = "qft", **options: Any) -> Design:
     loop
         The loop.
     method
-        ``qft``, ``hinf`` or ``hinf-robust`` (``docs/methods.md``).
+        A designer of the registry: ``qft``, ``hinf``, ``hinf-robust`` (``docs/methods.md``).
     **options
-        Keyword options of the method's designer (``tuner.designers.<method>.design``). Given
-        as plain data, as in a problem file, they are converted: ``controller`` (a structure
-        name or table) and ``objective`` of ``qft``; ``init`` of ``hinf-robust`` may be a
-        python-control system.
+        The designer's options, as plain data (as in a batch plan) or typed values (a
+        ``ControllerStructure``, an ``Objective``); a python-control system stands for a
+        controller (``init`` of ``hinf-robust``).
 
     Returns
     -------
     Design
-        The record; ``status`` says ``certified``, ``infeasible`` (with ``info["diagnosis"]``)
-        or ``failed``.
+        The record; ``status`` says ``certified``, ``infeasible`` (with its ``diagnosis``) or
+        ``failed``.
 
     Raises
     ------
     SpecError
-        For an unknown method or option, or an invalid option value.
+        For an unknown method or option, an invalid option value, or a loop the method cannot
+        design for (:class:`~tuner.errors.UnsupportedProblem`).
 
     Examples
     --------
     >>> problem = load("problems/manipulator.toml")
     >>> record = design(problem.loop("joint1"), "qft", starts=1)
-    >>> record.method, record.status
+    >>> record.method, str(record.status)
     ('qft', 'certified')
     """
-    function = _designer(method)
-    allowed = [p for p in inspect.signature(function).parameters if p != "loop"]
-    unknown = sorted(set(options) - set(allowed))
-    if unknown:
-        raise SpecError(
-            f"unknown option(s) of method {method!r}",
-            source=_API,
-            key="options",
-            expected=f"some of {allowed}",
-            got=unknown,
-        )
-    converters = _CONVERTERS.get(method, {})
-    given = {
-        name: converters[name](value) if name in converters and value is not None else value
-        for name, value in options.items()
-    }
-    return function(loop, **given)
-
-
-def _designer(method: object) -> Callable[..., Design]:
-    if not isinstance(method, str) or method not in bench_mod.METHODS:
-        raise SpecError(
-            "unknown method",
-            source=_API,
-            key="method",
-            expected=f"one of {list(bench_mod.METHODS)}",
-            got=method,
-        )
-    why = bench_mod.METHODS[method].unavailable()
-    if why is not None:
-        raise SpecError(f"method {method!r} is not available: {why}", source=_API, key="method")
-    return importlib.import_module(bench_mod.METHODS[method].module).design
-
-
-def _plain(key: str, kind: type, build: Callable[[Any], Any]) -> Callable[[Any], Any]:
-    """A converter of option ``key``: a ``kind`` as it is, plain data through ``build``."""
-
-    def convert(value: Any) -> Any:
-        if isinstance(value, kind):
-            return value
-        try:
-            return build(value)
-        except SpecError as exc:
-            raise exc.located(source=_API, key=key) from None
-
-    return convert
-
-
-def _init(value: Any) -> Any:
-    return value if isinstance(value, (str, TF)) else interop.as_tf(value, key="init")
-
-
-_CONVERTERS: dict[str, dict[str, Callable[[Any], Any]]] = {
-    "qft": {
-        "controller": _plain("controller", ControllerStructure, problem_mod.controller_structure),
-        "objective": _plain("objective", Objective, Objective.parse),
-    },
-    "hinf-robust": {"init": _init},
-}
+    return designer(method).run(loop, interop.plain_options(options), source=_API)
 
 
 def as_design(
@@ -260,22 +201,17 @@ def as_design(
 
 
 def verify(loop: Loop, design: Design | Mapping[str, Any] | Any, **options: Any) -> Certificate:
-    """The independent certificate of ``design`` on ``loop`` (:func:`tuner.verify.verify`).
+    """The independent certificate of ``design`` on ``loop`` (:func:`tuner.certificate.verify`).
 
     ``design`` is a :class:`Design`, a JSON record or a python-control controller; ``options``
-    are ``random_samples``, ``seed`` and ``points``.
+    are ``random_samples``, ``seed``, ``points`` and ``scope`` (``all``, ``qft`` or ``hinf``).
     """
-    return verify_mod.verify(loop, as_design(design), **options)
+    return certify(loop, as_design(design), **options)
 
 
 def certificate_from_dict(data: Mapping[str, Any]) -> Certificate:
     """A certificate from its JSON form (``Certificate.to_dict()``, or a design record's
-    ``info["certificate"]``). JSON has no infinities: a number stored as null comes back as NaN.
-
-    Raises
-    ------
-    SpecError
-        If ``data`` is not a certificate's JSON form.
+    ``certificate``). JSON has no infinities: a number stored as null comes back as NaN.
 
     Examples
     --------
@@ -285,34 +221,11 @@ def certificate_from_dict(data: Mapping[str, Any]) -> Certificate:
     >>> again.passed, again.spec("stability").margin_db == found.spec("stability").margin_db
     (False, True)
     """
-
-    def numbers(row: Mapping[str, Any], names: tuple[str, ...]) -> dict[str, Any]:
-        return {k: math.nan if k in names and v is None else v for k, v in row.items()}
-
-    try:
-        stability = StabilityResult(**numbers(data["stability"], ("worst_real_part",)))
-        specs = tuple(
-            SpecResult(
-                **{
-                    **numbers(spec, ("margin_db", "value", "limit")),
-                    "violations": tuple(spec.get("violations", ())),
-                }
-            )
-            for spec in data["specs"]
-        )
-        return Certificate(
-            bool(data["passed"]), stability, specs, dict(data["grid"]), dict(data["samples"])
-        )
-    except (KeyError, TypeError, AttributeError) as exc:
-        raise SpecError(
-            f"not a certificate ({type(exc).__name__}: {exc})",
-            source=_API,
-            expected="the JSON form of a Certificate (Certificate.to_dict())",
-        ) from None
+    return Certificate.from_dict(data, source=_API)
 
 
 def evaluate(loop: Loop, design: Design | Mapping[str, Any] | Any, **options: Any) -> Evaluation:
-    """Step-response scores of ``design`` on ``loop`` (:func:`tuner.evaluate.evaluate`).
+    """Step-response scores of ``design`` on ``loop`` (:func:`tuner.scoring.evaluate`).
 
     ``options`` are ``random``, ``seed`` and ``error`` (``auto`` or ``reference``).
 
@@ -329,7 +242,7 @@ def evaluate(loop: Loop, design: Design | Mapping[str, Any] | Any, **options: An
     >>> round(float(scores.corners.indices.iae[0]), 3)
     0.044
     """
-    return evaluate_mod.evaluate(loop, as_design(design), **options)
+    return step_scores(loop, as_design(design), **options)
 
 
 def record(
@@ -340,12 +253,20 @@ def record(
     samples: int | None = None,
     seed: int | None = None,
 ) -> dict[str, Any]:
-    """A benchmark record of one design, as :func:`bench` makes them (certificate, step indices,
-    margins), ready for :func:`table`; ``name`` labels the design (default: its method)."""
+    """A benchmark record of one design, as :func:`bench` makes them (certificates, step
+    indices, margins), ready for :func:`table`; ``name`` labels the design (default: its
+    method)."""
     given = as_design(design)
     label = name or given.method
-    scored = bench_mod.score(loop, given, given.method, samples, seed)
-    return {"loop": loop.name, "design": label, **scored}
+    return {"loop": loop.name, "design": label, **score(loop, given, samples=samples, seed=seed)}
+
+
+def compare(loop: Loop, design: Design) -> list[dict[str, Any]]:
+    """``design`` (labelled ``tuner``) and the loop's reference designs, each scored as
+    :func:`record` scores it (``tuner design --compare``)."""
+    designs = {"tuner": design}
+    designs.update({name: ref.design(loop.name) for name, ref in loop.references.items()})
+    return score_designs(loop, designs)
 
 
 def bench(
@@ -356,10 +277,10 @@ def bench(
     samples: int | None = None,
     seed: int | None = None,
     loops: Sequence[str] | None = None,
-    log: Callable[[str], None] = bench_mod.silent,
-) -> bench_mod.Result:
-    """Every method on every loop, scored alike (:func:`tuner.bench.run`; nothing is written:
-    see :func:`write_results`).
+    log: Callable[[str], None] = harness.silent,
+) -> harness.Result:
+    """Every method on every loop, scored alike (:func:`tuner.harness.run.run`; nothing is
+    written: see :func:`write_results`).
 
     Parameters
     ----------
@@ -368,18 +289,13 @@ def bench(
     methods
         Method names (default: every available one, and ``reference``: the loop's references).
     options
-        Per method, keyword options of its designer, e.g. ``{"qft": {"starts": 2}}``.
+        Per method, its options as plain data, e.g. ``{"qft": {"starts": 2}}``.
     samples, seed
         Random plants of the step scoring and their seed (default: each loop's).
     loops
         Loop names (default: all).
     log
         Called with a line of progress now and then (default: nothing is said).
-
-    Returns
-    -------
-    tuner.bench.Result
-        ``.records`` (one per loop and design, for :func:`table`), ``.designs``, ``.manifest``.
 
     Examples
     --------
@@ -392,25 +308,30 @@ def bench(
     >>> [(r["design"], r["certified"]) for r in result.records]
     [('paper_qft', False), ('paper_hinf', False)]
     """
-    return bench_mod.run(
-        problem, methods, options=options, samples=samples, seed=seed, loops=loops,
-        log=log,
-    )  # fmt: skip
+    return harness.run(
+        problem, methods, options=options, samples=samples, seed=seed, loops=loops, log=log
+    )
 
 
 def write_results(
-    result: bench_mod.Result,
+    result: harness.Result,
     out: str | Path,
     *,
     command: str = "tuner.api.bench",
     plots: bool = True,
-    log: Callable[[str], None] = bench_mod.silent,
+    log: Callable[[str], None] = harness.silent,
 ) -> list[Path]:
     """Write a :func:`bench` result into the folder ``out``, every file atomically: the records
     (``records.jsonl``, for :func:`table`), a manifest, tables (Markdown, LaTeX, CSV) in every
     layout, figures (unless ``plots`` is false) and a README saying what beat what and how to
-    regenerate it (``command``). Returns the written files (:func:`tuner.bench.write`)."""
-    return bench_mod.write(result, out, command=command, plots=plots, log=log)
+    regenerate it (``command``). Returns the written files."""
+    from tuner.harness import figures as drawn
+
+    def draw(folder: Path) -> list[Path]:
+        log("figures")
+        return drawn.write_bench_figures(result.problem, result.designs, result.records, folder)
+
+    return output.write(result, out, command=command, figures=draw if plots else None)
 
 
 def table(
@@ -419,11 +340,53 @@ def table(
     layout: str = "summary",
 ) -> str:
     """Records (or the path of a JSON-lines records file, as :func:`write_results` writes) as a
-    table: ``format`` markdown, latex or csv; ``layout`` summary, paper, versus or robot
-    (:func:`tuner.tables.render`)."""
+    table: ``format`` markdown, latex or csv; ``layout`` summary, paper, versus or robot."""
     if isinstance(records, (str, Path)):
-        records = tables.read_records(records)
-    return tables.render(records, format, layout)
+        records = read_records(records)
+    return layouts.render(records, format, layout)
+
+
+def figures(loop: Loop, design: Design, folder: str | Path) -> list[Path]:
+    """Draw a design's figures into ``folder`` (the set its designer names: loop shaping or
+    mixed sensitivity); the written files."""
+    from tuner.harness import figures as drawn
+
+    return drawn.write_design_figures(loop, design, Path(folder))
+
+
+def reproduce(name: str) -> tuple[reproduction.Reproduction, list[dict[str, Any]]]:
+    """A reproduction file (``paper``, or a path) and its published rows recomputed."""
+    found = reproduction.load(name)
+    return found, reproduction.reproduce(found)
+
+
+def certify_references(problem: Problem) -> list[dict[str, Any]]:
+    """The certificate of every reference design of every loop, one row each."""
+    return reproduction.certify_references(problem)
+
+
+def load_robot(path: str | Path) -> Any:
+    """A robot file (TOML: pinocchio model, motors)."""
+    from tuner.robot import model
+
+    return model.load(path)
+
+
+def robot_records(robot: Any, problem: Problem, result: harness.Result, out: Path) -> list[Path]:
+    """``tuner bench --robot``: every method's joint designs on the nonlinear robot, as records
+    (``robot.jsonl``) and tables (``robot.md/.tex/.csv``) in ``out``."""
+    from tuner.robot import simulate
+
+    found = simulate.bench_records(robot, problem, result.designs)
+    written, _ = output.write_records(out, "robot.jsonl", found, [layouts.ROBOT_LAYOUT])
+    return written
+
+
+def robot_figures(validation: Any, folder: str | Path, *, robot: str) -> list[Path]:
+    """Every case of a nonlinear validation drawn into ``folder`` (one PNG per case)."""
+    from tuner.harness import figures as drawn
+
+    return drawn.write_robot_figures(validation, Path(folder), robot=robot)
 
 
 def to_control(

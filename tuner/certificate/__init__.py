@@ -1,6 +1,6 @@
 """The independent certificate: the judge of every design (:func:`verify`).
 
-- :mod:`~tuner.certificate.verify`: :func:`verify`, stability and the certificate's grid;
+- :mod:`~tuner.certificate.certify`: :func:`verify`, stability and the certificate's grid;
 - :mod:`~tuner.certificate.checks`: one check per spec in scope;
 - :mod:`~tuner.certificate.refine`: worst points over the samples, refined between frequencies;
 - :mod:`~tuner.certificate.norms`: per-plant mixed-sensitivity norms for searches;
@@ -9,9 +9,9 @@
 It never imports a designer or a solver: a designer's mistake cannot certify itself.
 """
 
+from tuner.certificate.certify import verify
 from tuner.certificate.norms import mixed_sensitivity_norms
 from tuner.certificate.results import Certificate, PlantNorms, Scope, SpecResult, StabilityResult
-from tuner.certificate import verify
 
 __all__ = [
     "Certificate",

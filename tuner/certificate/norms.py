@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from tuner import settings
+from tuner.certificate.certify import grid
 from tuner.certificate.checks import improper_terms, mixed_sensitivity, weighted
 from tuner.certificate.closed import SAMPLE_CHUNK, Closed, take
 from tuner.certificate.results import PlantNorms, Scope
-from tuner.certificate.verify import grid
 from tuner.designs import Design
 from tuner.lti import poly
 from tuner.lti.loops import characteristic, rational_plant

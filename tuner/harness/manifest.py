@@ -22,6 +22,7 @@ def manifest(
     problem: Problem,
     methods: Sequence[str],
     options: Mapping[str, Options],
+    *,
     samples: int | None,
     seed: int | None,
     loops: Sequence[str],

@@ -138,7 +138,9 @@ def run(
         "total": time.perf_counter() - started,
     }
     names = [loop.name for loop in selected]
-    result.manifest = manifest(problem, chosen, typed, samples, seed, names, available())
+    result.manifest = manifest(
+        problem, chosen, typed, samples=samples, seed=seed, loops=names, available=available()
+    )
     return result
 
 

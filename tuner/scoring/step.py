@@ -151,9 +151,9 @@ def step_indices(
                 np.stack([num_error[part], num_output[part], num_effort[part]], axis=1),
                 out["final_value"][part],
                 horizon,
-                points,
-                settling_band,
-                buffer,
+                points=points,
+                band=settling_band,
+                buffer=buffer,
             )
             for name, value in scores.items():
                 out[name][part] = value
@@ -221,6 +221,7 @@ def _score_chunk(
     nums: np.ndarray,
     final_value: np.ndarray,
     horizon: float,
+    *,
     points: int,
     band: float,
     buffer: np.ndarray,

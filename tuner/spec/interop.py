@@ -209,6 +209,15 @@ def as_tf(system: object, *, key: str) -> TF:
         raise exc.located(source="<api>", key=key) from None
 
 
+def plain_options(options: Mapping[str, Any]) -> dict[str, Any]:
+    """Designer options given in code, with every python-control system (a controller given as
+    an option, e.g. an initial controller) turned into a :class:`TF`."""
+    return {
+        name: as_tf(value, key=f"options.{name}") if is_system(value) else value
+        for name, value in options.items()
+    }
+
+
 def design_of(controller: object, prefilter: object = None, *, loop: str | None = None) -> Design:
     """A given design (method ``given``) from a python-control controller and optional prefilter.
 

@@ -206,6 +206,8 @@ class Objective:
     @classmethod
     def parse(cls, value: object) -> Objective:
         """From ``"hf-gain"``, ``"hf-gain=1,crossover=0.2"`` or a mapping name -> weight."""
+        if isinstance(value, Objective):
+            return value
         if isinstance(value, str):
             items = []
             for part in value.split(","):

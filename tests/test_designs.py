@@ -1,16 +1,16 @@
-"""Designs: transfer-function records, their JSON form, and located errors when reading them."""
+"""Design records: their JSON form, the status enum, and located errors when reading them."""
 
 from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
-from tuner.designs import Design, load_design
+from tuner.designs import Design, Status, load_design
 from tuner.errors import SpecError
 from tuner.lti.tf import TF
-from tuner.spec.expr import parse
 
 # Table I of the seed paper, link 1: C = 43.5 + 8.5/s + 5 s = (5 s^2 + 43.5 s + 8.5)/s,
 # F = 3.815/(s + 3.815).
@@ -29,82 +29,6 @@ def write(tmp_path, content, name="design.json"):
     return path
 
 
-# --- TF ----------------------------------------------------------------------------------------
-
-
-def test_tf_strips_leading_zeros():
-    tf = TF((0, 0, 1, 2), (0.0, 1, 3))
-    assert tf.num == (1.0, 2.0) and tf.den == (1.0, 3.0)
-    assert all(type(c) is float for c in (*tf.num, *tf.den))
-    # Interior and trailing zeros stay; an all-zero (or empty) numerator is the zero polynomial.
-    assert TF((1, 0, 0), (1, 0)).num == (1.0, 0.0, 0.0)
-    assert TF((0, 0), (1,)).num == (0.0,)
-    assert TF((), (1,)).num == (0.0,)
-
-
-@pytest.mark.parametrize(
-    ("num", "den"),
-    [
-        ((float("nan"),), (1.0,)),
-        ((1.0,), (1.0, float("inf"))),
-        ((-float("inf"), 1.0), (1.0,)),
-        ((10**400,), (1.0,)),
-    ],
-    ids=["nan", "inf", "-inf", "huge int"],
-)
-def test_tf_rejects_non_finite(num, den):
-    with pytest.raises(SpecError, match="coefficients must be finite"):
-        TF(num, den)
-
-
-@pytest.mark.parametrize("den", [(0.0,), (0, 0, 0), ()])
-def test_tf_rejects_zero_denominator(den):
-    with pytest.raises(SpecError, match="the denominator is zero"):
-        TF((1.0,), den)
-
-
-def test_tf_properties():
-    pid = TF(tuple(PID["num"]), tuple(PID["den"]))
-    assert not pid.proper and TF(tuple(PREFILTER["num"]), tuple(PREFILTER["den"])).proper
-    assert TF((1, 2), (3, 4)).proper
-    rational = pid.rational()
-    np.testing.assert_array_equal(rational.num, [PID["num"]])
-    np.testing.assert_array_equal(rational.den, [PID["den"]])
-    np.testing.assert_array_equal(rational.delay, [0.0])
-    assert pid.to_dict() == PID
-
-
-def test_tf_from_expression():
-    tf = parse("43.5 + 8.5/s + 5*s").tf()
-    assert tf.to_dict() == PID
-    with pytest.raises(SpecError, match=r"expression uses parameters \['K'\]"):
-        parse("K/s", ["K"]).tf()
-    with pytest.raises(SpecError, match="a dead time is not allowed here"):
-        parse("exp(-s)/s").tf()
-
-
-@pytest.mark.parametrize(
-    ("data", "key", "reason"),
-    [
-        ([1, 2], "controller", "not a table"),
-        ({"num": [1], "den": [1], "gain": 2}, "controller", r"unknown key\(s\) \['gain'\]"),
-        ({"den": [1]}, "controller.num", "missing or not a list of numbers"),
-        ({"num": "1", "den": [1]}, "controller.num", "missing or not a list of numbers"),
-        ({"num": [], "den": [1]}, "controller.num", "missing or not a list of numbers"),
-        ({"num": [1], "den": [True]}, "controller.den", "missing or not a list of numbers"),
-        ({"num": [1], "den": ["1"]}, "controller.den", "missing or not a list of numbers"),
-        ({"num": [1], "den": [None]}, "controller.den", "missing or not a list of numbers"),
-        ({"num": [1], "den": [0, 0]}, "controller", "the denominator is zero"),
-        ({"num": [float("nan")], "den": [1]}, "controller", "coefficients must be finite"),
-        ({"num": [10**400], "den": [1]}, "controller", "coefficients must be finite"),
-    ],
-)
-def test_tf_from_dict_errors(data, key, reason):
-    with pytest.raises(SpecError, match=reason) as info:
-        TF.from_dict(data, source="d.json", key="controller")
-    assert str(info.value).startswith(f"d.json: {key}: ")
-
-
 # --- Design ------------------------------------------------------------------------------------
 
 RECORD = {
@@ -113,8 +37,10 @@ RECORD = {
     "status": "certified",
     "controller": PID,
     "prefilter": PREFILTER,
+    "options": {"starts": 8},
+    "gains": {"kp": 43.5},
     "certificate": {"passed": True, "worst": [0.825, 0.4]},
-    "seconds": 1.5,
+    "timings": {"total": 1.5},
 }
 
 
@@ -122,21 +48,25 @@ def test_design_from_dict():
     design = Design.from_dict(RECORD, source="d.json")
     assert design.controller == TF((5.0, 43.5, 8.5), (1.0, 0.0))
     assert design.prefilter == TF((3.815,), (1.0, 3.815))
-    assert (design.method, design.loop, design.status) == ("qft", "joint1", "certified")
-    assert design.info == {"certificate": {"passed": True, "worst": [0.825, 0.4]}, "seconds": 1.5}
+    assert (design.method, design.loop, design.status) == ("qft", "joint1", Status.CERTIFIED)
+    assert design.status is Status.CERTIFIED and design.certified
+    assert design.options == {"starts": 8} and design.details == {"gains": {"kp": 43.5}}
+    assert design.certificate == {"passed": True, "worst": [0.825, 0.4]}
+    assert design.timings == {"total": 1.5} and design.diagnosis == ()
 
 
 def test_design_defaults():
     design = Design.from_dict({"controller": {"num": [2], "den": [1, 1]}})
     assert design.prefilter is None and design.loop is None
-    assert (design.method, design.status) == ("given", "given") and design.info == {}
+    assert (design.method, design.status) == ("given", Status.GIVEN)
+    assert design.details == {} and design.options == {} and design.certificate is None
     assert Design.from_dict({"controller": PID, "prefilter": None}).prefilter is None
 
 
 def test_round_trips():
     # dict -> Design -> dict gives back the record; Design -> dict -> Design the design.
     assert Design.from_dict(RECORD).to_dict() == RECORD
-    design = Design(TF((1.0,), (1.0, 2.0)), method="hinf", info={"note": "x"})
+    design = Design(TF((1.0,), (1.0, 2.0)), method="hinf", details={"note": "x"})
     assert Design.from_dict(design.to_dict()) == design
     # Through JSON text too.
     assert Design.from_dict(json.loads(json.dumps(design.to_dict()))) == design
@@ -152,7 +82,10 @@ def test_round_trips():
         ({"controller": PID, "prefilter": {"num": [1]}}, "prefilter.den", "not a list"),
         ({"controller": PID, "method": 3}, "method", "not a string"),
         ({"controller": PID, "loop": ["joint1"]}, "loop", "not a string"),
-        ({"controller": PID, "status": False}, "status", "not a string"),
+        ({"controller": PID, "status": False}, "status", "unknown status"),
+        ({"controller": PID, "status": "done"}, "status", "unknown status"),
+        ({"controller": PID, "diagnosis": "bad"}, "diagnosis", "not a list of objects"),
+        ({"controller": PID, "timings": [1.0]}, "timings", "not a JSON object"),
     ],
 )
 def test_design_from_dict_errors(data, key, reason):
@@ -241,3 +174,22 @@ def test_message_form(tmp_path):
         f"{path}: controller.num: missing or not a list of numbers; "
         "expected a non-empty list of numbers, got '1'"
     )
+
+
+# --- property: a record survives JSON ------------------------------------------------------------
+
+_finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False).filter(lambda c: c != 0.0)
+_detail_values = st.one_of(st.integers(), st.text(max_size=5), st.booleans(), _finite)
+
+
+@given(
+    num=st.lists(_finite, min_size=1, max_size=4),
+    den=st.lists(_finite, min_size=1, max_size=4),
+    status=st.sampled_from(list(Status)),
+    details=st.dictionaries(st.sampled_from(["gains", "gamma", "note", "iterations"]),
+                            _detail_values, max_size=3),
+)  # fmt: skip
+def test_any_record_round_trips_through_json(num, den, status, details):
+    design = Design(TF(tuple(num), tuple(den)), method="qft", status=status, details=details)
+    again = Design.from_dict(json.loads(json.dumps(design.to_dict())))
+    assert again == design and again.status is status

@@ -11,7 +11,7 @@ import pytest
 
 from tuner.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, main
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 MANIPULATOR = str(ROOT / "problems" / "manipulator.toml")
 
 SIMPLE = """
@@ -248,7 +248,7 @@ def test_bench_writes_records_and_tables_that_table_re_renders(capsys, tmp_path)
 
 def test_bench_robot_validates_each_method_on_the_nonlinear_robot(capsys, tmp_path):
     # The identified PUMA 560 problem (make robot) and its robot: one joint, QFT, a few plants.
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     out = tmp_path / "out"
     code, _, err = run(
         capsys, "bench", str(root / "results/robot/puma560_identified.toml"), "--methods", "qft",

@@ -27,7 +27,7 @@ from tuner.designs import Design
 from tuner.lti.tf import TF
 from tuner.spec.problem import from_dict, load
 
-MANIPULATOR = Path(__file__).resolve().parents[1] / "problems" / "manipulator.toml"
+MANIPULATOR = Path(__file__).resolve().parents[2] / "problems" / "manipulator.toml"
 s = ct.tf("s")
 
 # The paper's data (problems/manipulator.toml, which cites eqs. 9-18 and Section IV.A).

@@ -1,6 +1,6 @@
-"""Tests of tuner.tables: benchmark records -> Markdown, LaTeX (booktabs) and CSV tables.
+"""The benchmark's layouts of records, written as Markdown, LaTeX (booktabs) and CSV tables.
 
-The records come from tuner.bench on a tiny problem with two hand-made reference designs (fast:
+The records come from the harness on a tiny problem with two hand-made reference designs (fast:
 no designer runs), plus one record built here whose name holds every LaTeX special character.
 Every expected cell is derived from the records themselves: CSV must give back each value
 exactly, Markdown to ``settings.TABLE_DIGITS`` significant digits.
@@ -20,7 +20,9 @@ import pytest
 
 from tuner import settings
 from tuner.errors import SpecError
-from tuner.harness import bench
+from tuner.harness import layouts
+from tuner.harness import run as harness
+from tuner.harness.records import read_records, records_text
 from tuner.report import tables
 from tuner.spec import problem as problem_mod
 
@@ -45,8 +47,8 @@ TINY = {
 @pytest.fixture(scope="module")
 def stored(tmp_path_factory):
     """The records as ``tuner bench`` stores them, with the lead design posing as designed."""
-    result = bench.run(problem_mod.from_dict(TINY), ["reference"])
-    records = [json.loads(line) for line in bench.records_text(result.records).splitlines()]
+    result = harness.run(problem_mod.from_dict(TINY), ["reference"])
+    records = [json.loads(line) for line in records_text(result.records).splitlines()]
     records[0]["method"] = "made-here"  # a designed controller beside the other reference
     return records
 
@@ -57,14 +59,14 @@ def _number(value: float) -> str:
 
 def test_records_file_round_trips(stored, tmp_path):
     path = tmp_path / "records.jsonl"
-    path.write_text(bench.records_text(stored))
-    assert tables.read_records(path) == stored
+    path.write_text(records_text(stored))
+    assert read_records(path) == stored
 
 
-@pytest.mark.parametrize("layout", tables.LAYOUTS)
+@pytest.mark.parametrize("layout", layouts.LAYOUTS)
 def test_csv_gives_back_every_value_exactly(stored, layout):
-    table = getattr(tables, layout)(stored)
-    rows = list(csv.DictReader(io.StringIO(tables.render(stored, "csv", layout))))
+    table = getattr(layouts, layout)(stored)
+    rows = list(csv.DictReader(io.StringIO(layouts.render(stored, "csv", layout))))
     assert len(rows) == len(table.rows) > 0
     for row, cells in zip(rows, table.rows, strict=True):
         for column, value in zip(table.columns, cells, strict=True):
@@ -80,7 +82,7 @@ def test_csv_gives_back_every_value_exactly(stored, layout):
 
 
 def test_paper_layout_holds_every_corner_of_every_design(stored):
-    rows = list(csv.DictReader(io.StringIO(tables.render(stored, "csv", "paper"))))
+    rows = list(csv.DictReader(io.StringIO(layouts.render(stored, "csv", "paper"))))
     expected = [
         (r["design"], corner["parameters"]["K"], corner["indices"][index])
         for r in stored
@@ -112,7 +114,7 @@ def _markdown_tables(text: str) -> list[list[list[str]]]:
 
 
 def test_markdown_summary_shows_the_records_rounded(stored):
-    (table,) = _markdown_tables(tables.render(stored, "markdown", "summary"))
+    (table,) = _markdown_tables(layouts.render(stored, "markdown", "summary"))
     header, *rows = table
     assert len(rows) == len(stored)
     for record, row in zip(stored, rows, strict=True):
@@ -128,7 +130,7 @@ def test_markdown_summary_shows_the_records_rounded(stored):
 
 
 def test_markdown_paper_layout_is_one_table_per_design(stored):
-    found = _markdown_tables(tables.render(stored, "markdown", "paper"))
+    found = _markdown_tables(layouts.render(stored, "markdown", "paper"))
     assert len(found) == len(stored)
     for record, (header, *rows) in zip(stored, found, strict=True):
         assert header == ["Arm", "Parameters", "ISE", "IAE", "ITAE"]
@@ -137,7 +139,7 @@ def test_markdown_paper_layout_is_one_table_per_design(stored):
 
 def test_versus_is_the_ratio_of_the_two_records(stored):
     ours, reference = stored
-    rows = list(csv.DictReader(io.StringIO(tables.render(stored, "csv", "versus"))))
+    rows = list(csv.DictReader(io.StringIO(layouts.render(stored, "csv", "versus"))))
     (row,) = rows
     assert (row["design"], row["reference"]) == (ours["design"], reference["design"])
     iae = [r["tracking"]["worst"]["iae"] for r in (ours, reference)]
@@ -149,7 +151,7 @@ def test_versus_is_the_ratio_of_the_two_records(stored):
 
 def test_verdicts_count_wins_and_losses(stored):
     ours, reference = stored
-    (line,) = tables.verdicts(stored)
+    (line,) = layouts.verdicts(stored)
     assert f"{ours['design']} vs {reference['design']}" in line
     found = re.search(r"better in (\d+) \((.*?)\); worse in (\d+) \((.*?)\)\.$", line)
     better, worse = found.group(2).split(", "), found.group(4).split(", ")
@@ -176,10 +178,10 @@ def _unescaped(text: str) -> list[str]:
     return re.findall(r"[&%$#_{}~^\\]", text)
 
 
-@pytest.mark.parametrize("layout", tables.LAYOUTS)
+@pytest.mark.parametrize("layout", layouts.LAYOUTS)
 def test_latex_is_balanced_and_escaped(stored, layout, tmp_path):
     records = [*stored, _special_record(stored)]
-    text = tables.render(records, "latex", layout)
+    text = layouts.render(records, "latex", layout)
     stack = []
     for kind, name in re.findall(r"\\(begin|end)\{(\w+)\}", text):
         if kind == "begin":
@@ -233,7 +235,7 @@ def latex_cell(text: str) -> str:
 def test_missing_values_and_infinities_are_marked(stored):
     record = _special_record(stored)
     record["hinf_norm"] = math.inf
-    table = tables.summary([record])
+    table = layouts.summary([record])
     row = dict(zip([c.key for c in table.columns], table.rows[0], strict=True))
     assert row["settling"] is None
     markdown = tables.markdown(table)
@@ -244,15 +246,15 @@ def test_missing_values_and_infinities_are_marked(stored):
 
 def test_bad_format_layout_and_records_are_clear_errors(stored, tmp_path):
     with pytest.raises(SpecError, match="unknown table format"):
-        tables.render(stored, "html", "summary")
+        layouts.render(stored, "html", "summary")
     with pytest.raises(SpecError, match="unknown table layout"):
-        tables.render(stored, "csv", "wide")
+        layouts.render(stored, "csv", "wide")
     path = tmp_path / "bad.jsonl"
     path.write_text(json.dumps(stored[0]) + "\n\n{not json\n")
     with pytest.raises(SpecError, match=r"bad.jsonl: line 3: not valid JSON"):
-        tables.read_records(path)
+        read_records(path)
     path.write_text('{"loop": "main"}\n')
     with pytest.raises(SpecError, match="line 1: not a benchmark record"):
-        tables.read_records(path)
+        read_records(path)
     with pytest.raises(SpecError, match="cannot read records"):
-        tables.read_records(tmp_path / "missing.jsonl")
+        read_records(tmp_path / "missing.jsonl")

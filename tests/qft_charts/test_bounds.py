@@ -32,8 +32,8 @@ from tuner.qft_charts.bounds import (
     forbidden_interval,
     intersect,
     phase_grid,
-    tracking_bound,
 )
+from tuner.qft_charts.tracking import tracking_bound
 from tuner.qft_charts.templates import templates
 from tuner.spec import problem
 from tuner.spec.specs import magnitude

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tuner.errors import SpecError
-from tuner.scoring.family import StepIndices, step_indices, step_responses
+from tuner.scoring import StepIndices, step_indices, step_responses
 
 
 def _row(*coefficients: float) -> np.ndarray:
@@ -444,7 +444,7 @@ def _design(num, den, prefilter=None):
 def test_first_order_loop_ise_is_one_over_2a():
     # Hand-derived: P = a/s, C = 1 gives S = s/(s + a), so the step error is e = exp(-a t) and
     # ISE = (1 - exp(-2 a h))/(2 a) -> 1/(2a); IAE = (1 - exp(-a h))/a; ITAE as in the engine test.
-    from tuner.scoring.family import score
+    from tuner.scoring import score
 
     loop = _loop("a/s", {"a": [0.5, 4.0]}, horizon=8.0)
     samples = loop.plant.corners()
@@ -458,7 +458,7 @@ def test_first_order_loop_ise_is_one_over_2a():
 
 def test_closed_loop_polynomials_match_python_control():
     # python-control's feedback() of the same plant, controller and prefilter, at a few points.
-    from tuner.scoring.family import closed_loop
+    from tuner.scoring import closed_loop
 
     loop = _loop("K/(s*(T*s + 1))", {"K": [0.825, 0.975], "T": [0.05, 0.4]})
     design = _design([5.0, 43.5, 8.5], [1.0, 0.0], ((3.815,), (1.0, 3.815)))
@@ -483,7 +483,7 @@ def test_closed_loop_polynomials_match_python_control():
 
 def test_unstable_samples_score_nan():
     # Textbook Routh example: K/(s(s+1)(s+2)) with unit feedback is stable iff K < 6.
-    from tuner.scoring.family import score
+    from tuner.scoring import score
 
     loop = _loop("K/(s*(s + 1)*(s + 2))", {"K": [1.0, 7.0]})
     result = score(loop, _design([1.0], [1.0]), loop.plant.corners())
@@ -494,7 +494,7 @@ def test_unstable_samples_score_nan():
 def test_dead_time_plant_scores_like_python_control_pade():
     # Reference: python-control with control.pade(tau, 8), the same Padé order tuner uses.
     from tuner import settings
-    from tuner.scoring.family import score
+    from tuner.scoring import score
 
     loop = _loop("exp(-tau*s)/(s + 1)", {"tau": [0.05, 0.2]}, horizon=15.0)
     samples = loop.plant.corners()
@@ -511,7 +511,7 @@ def test_dead_time_plant_scores_like_python_control_pade():
 def test_evaluate_reports_corners_and_random_summary():
     import json
 
-    from tuner.scoring.family import evaluate
+    from tuner.scoring import evaluate
 
     loop = _loop("K/(s*(T*s + 1))", {"K": [0.825, 0.975], "T": [0.05, 0.4]}, samples=25)
     with_prefilter = evaluate(loop, _design([5.0, 43.5, 8.5], [1.0, 0.0], ((3.8,), (1.0, 3.8))))
@@ -529,7 +529,7 @@ def test_evaluate_reports_corners_and_random_summary():
 
 def test_reference_error_is_r_minus_y_whatever_the_prefilter():
     # Reference: python-control 0.10 step response of y = F T r, e = 1 - y, trapezoid rule.
-    from tuner.scoring.family import evaluate
+    from tuner.scoring import evaluate
 
     loop = _loop("K/(s*(T*s + 1))", {"K": [0.825, 0.975], "T": [0.05, 0.4]}, samples=2)
     design = _design([5.0, 43.5, 8.5], [1.0, 0.0], ((3.815,), (1.0, 3.815)))

@@ -1,0 +1,232 @@
+"""The handlers of ``tuner check``, ``verify``, ``evaluate``, ``design``, ``reproduce``,
+``bench`` and ``table``: parse what argparse left as text, call :mod:`tuner.api`, print.
+
+Standard output holds the command's result (only the JSON document with ``--json``); progress
+and notes go to standard error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from tuner import api, files, settings
+from tuner.cli.parser import method_flags
+from tuner.designers import DESIGNERS, designer
+from tuner.designs import Design, Status
+from tuner.errors import SpecError
+from tuner.report import texts
+from tuner.spec.problem import Loop, Problem
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def note(message: str) -> None:
+    """A line on standard error (never on standard output)."""
+    print(f"tuner: {message}", file=sys.stderr, flush=True)
+
+
+def progress(command: str):
+    """A progress log of ``command`` on standard error."""
+
+    def log(message: str) -> None:
+        note(f"{command}: {message}")
+
+    return log
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The command as typed, for "regenerate with" lines."""
+    return " ".join(["tuner", *args.argv])
+
+
+def check(args: argparse.Namespace) -> int:
+    """``tuner check``: validate a problem file and summarise it."""
+    problem = api.load(args.problem)
+    if args.json:
+        sys.stdout.write(files.dumps(texts.problem_summary(problem)))
+    else:
+        print(texts.problem_text(problem))
+    return EXIT_OK
+
+
+def verify(args: argparse.Namespace) -> int:
+    """``tuner verify``: the certificate of a design; exit 1 if it fails."""
+    problem, loop, design = _load_design_args(args)
+    certificate = api.verify(loop, design)
+    if args.json:
+        record = {"problem": problem.name, "loop": loop.name, **_design_head(design),
+                  "certificate": certificate.to_dict()}  # fmt: skip
+        sys.stdout.write(files.dumps(record))
+    else:
+        print(texts.certificate_text(loop, design, certificate))
+    return EXIT_OK if certificate.passed else EXIT_FAILED
+
+
+def evaluate(args: argparse.Namespace) -> int:
+    """``tuner evaluate``: step-response indices of a design over the plant family."""
+    problem, loop, design = _load_design_args(args)
+    evaluation = api.evaluate(loop, design)
+    if args.json:
+        record = {"problem": problem.name, "loop": loop.name, **_design_head(design),
+                  **evaluation.to_dict()}  # fmt: skip
+        sys.stdout.write(files.dumps(record))
+    else:
+        print(texts.evaluation_text(loop, design, evaluation))
+    return EXIT_OK
+
+
+def design(args: argparse.Namespace) -> int:
+    """``tuner design``: design every loop asked for; exit 1 unless every design certified."""
+    problem = api.load(args.problem)
+    names = list(problem.loops) if args.loop == ["all"] else args.loop
+    loops = [problem.loop(name) for name in names]
+    options = design_options(args)
+    method = designer(args.method)
+    documents, comparisons = [], []
+    for loop in loops:
+        note(f"designing {loop.name} ...")
+        record = api.design(loop, args.method, **options)
+        documents.append({"problem": problem.name, **record.to_dict()})
+        if args.compare:
+            comparisons += api.compare(loop, record)
+        if args.plot is not None:
+            folder = args.plot / loop.name if len(loops) > 1 else args.plot
+            written = api.figures(loop, record, folder)
+            note(f"wrote {len(written)} figure(s) into {folder}")
+        if not args.json:
+            print("\n".join(method.lines(loop, record)))
+    if args.out is not None:
+        _write_designs(args, problem, documents, comparisons, several=len(loops) > 1)
+    if args.json:
+        output: Any = documents[0] if len(documents) == 1 else documents
+        if comparisons:
+            output = {"designs": documents, "comparison": comparisons}
+        sys.stdout.write(files.dumps(output))
+    elif comparisons:
+        print(texts.comparison_text(comparisons))
+    certified = all(d["status"] == str(Status.CERTIFIED) for d in documents)
+    return EXIT_OK if certified else EXIT_FAILED
+
+
+def design_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The chosen method's options from its flags; a flag of another method is refused."""
+    chosen = DESIGNERS[args.method]
+    own = {flag.name for flag in chosen.flags}
+    given = {}
+    for flag in method_flags():
+        found = getattr(args, flag.dest)
+        if found is None:
+            continue
+        if flag.name not in own:
+            owners = [n for n, d in DESIGNERS.items() if flag.name in {f.name for f in d.flags}]
+            raise SpecError(
+                f"{flag.name} is an option of --method {' or '.join(owners)}, not of --method "
+                f"{args.method}", got=found,
+            )  # fmt: skip
+        given[flag.dest] = found
+    return chosen.options_from_flags(given)
+
+
+def _write_designs(
+    args: argparse.Namespace, problem: Problem, documents: list, comparisons: list, several: bool
+) -> None:
+    out = args.out
+    if not several and not comparisons:
+        files.write_text(out, files.dumps(documents[0]))
+        note(f"wrote {out}")
+        return
+    for document in documents:
+        files.write_text(out / f"{document['loop']}.json", files.dumps(document))
+    if comparisons:
+        files.write_text(out / "comparison.json", files.dumps(comparisons))
+        methods = " and ".join(sorted({d["method"] for d in documents}))
+        files.write_text(
+            out / "README.md",
+            f"# {methods} designs for {problem.name}\n\nRegenerate with `{command_line(args)}` "
+            "(or `make demo`).\n\nEach designed controller beside the problem's reference "
+            "designs, all scored alike: the independent certificate's margins (dB, positive = "
+            "met) and the worst step-response indices over the corners and "
+            f"{settings.EVALUATE_RANDOM_SAMPLES} random plants.\n\n"
+            f"```\n{texts.comparison_text(comparisons)}\n```\n",
+        )
+    note(f"wrote {len(documents)} design(s) into {out}")
+
+
+def reproduce(args: argparse.Namespace) -> int:
+    """``tuner reproduce``: a paper's published tables recomputed."""
+    reproduction, records = api.reproduce(args.name)
+    if args.json and args.out is None:
+        sys.stdout.write(files.dumps(records))
+        return EXIT_OK
+    certificates = api.certify_references(reproduction.problem)
+    text = texts.reproduction_text(reproduction, records, certificates)
+    if args.out is not None:
+        command = f"tuner reproduce {Path(reproduction.source).stem} --out {args.out}"
+        files.write_text(args.out / "reproduction.json", files.dumps(records))
+        files.write_text(args.out / "certificates.json", files.dumps(certificates))
+        files.write_text(
+            args.out / "README.md",
+            f"# Reproduction of {Path(reproduction.source).name}\n\n"
+            f"Regenerate with `{command}` (or `make demo`).\n\n```\n{text}\n```\n",
+        )
+        note(f"wrote reproduction.json, certificates.json, README.md in {args.out}")
+    sys.stdout.write(files.dumps(records) if args.json else text + "\n")
+    return EXIT_OK
+
+
+def bench(args: argparse.Namespace) -> int:
+    """``tuner bench``: every method on every loop, scored alike, written into a folder."""
+    problem = api.load(args.problem)
+    for option in ("samples", "seed"):
+        found = getattr(args, option)
+        if found is not None and found < 0:
+            raise SpecError(f"--{option} must be >= 0", got=found)
+    methods = None
+    if args.methods is not None:
+        methods = [name.strip() for name in args.methods.split(",") if name.strip()]
+    out = args.out if args.out is not None else Path("results") / problem.name
+    log = progress("bench")
+    result = api.bench(
+        problem, methods, samples=args.samples, seed=args.seed, loops=args.loop, log=log
+    )
+    written = api.write_results(
+        result, out, command=command_line(args), plots=not args.no_plots, log=log
+    )
+    if args.robot is not None:
+        robot = api.load_robot(args.robot)
+        log(f"validating every method's joint designs on {robot.name}")
+        written += api.robot_records(robot, problem, result, out)
+    log(f"wrote {len(written)} file(s) into {out}")
+    print(api.table(result.records), end="")
+    return EXIT_OK
+
+
+def table(args: argparse.Namespace) -> int:
+    """``tuner table``: records rendered as a table."""
+    sys.stdout.write(api.table(args.records, args.format, args.layout))
+    return EXIT_OK
+
+
+def _load_design_args(args: argparse.Namespace) -> tuple[Problem, Loop, Design]:
+    problem = api.load(args.problem)
+    loop = problem.loop(args.loop)
+    if args.design in loop.references:
+        return problem, loop, loop.reference(args.design).design(loop.name)
+    path = Path(args.design)
+    if not path.exists() and path.suffix != ".json":
+        raise SpecError(
+            f"{args.design!r} is neither a design file nor a reference of loop {loop.name!r}",
+            expected=f"a JSON file or one of {sorted(loop.references)}",
+        )
+    found = api.as_design(path)
+    if found.loop is not None and found.loop != loop.name:
+        note(f"note: design file is for loop {found.loop!r}, used on {loop.name!r}")
+    return problem, loop, found
+
+
+def _design_head(design: Design) -> dict[str, Any]:
+    head = design.to_dict()
+    return {"design": {k: head[k] for k in ("method", "status", "controller", "prefilter")}}

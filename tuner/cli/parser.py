@@ -1,0 +1,219 @@
+"""The ``tuner`` command's parser: one ``add_<command>`` per command.
+
+``tuner design``'s ``--method`` choices and its method flags are the registry's
+(:data:`tuner.designers.DESIGNERS`): a flag is declared once by the designers that read it
+(:attr:`tuner.designers.base.Designer.flags`), in the registry's order.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from pathlib import Path
+
+from tuner import __version__
+from tuner.designers import DESIGNERS
+from tuner.designers.base import Flag
+
+Handler = Callable[[argparse.Namespace], int]
+
+
+def build(handlers: dict[str, Handler]) -> argparse.ArgumentParser:
+    """The parser; ``handlers`` maps each command to the function that runs it."""
+    parser = argparse.ArgumentParser(
+        prog="tuner", description="Robust controller tuning for uncertain plants, certified."
+    )
+    parser.add_argument("--version", action="version", version=f"tuner {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in (
+        add_check, add_verify, add_evaluate, add_design, add_reproduce, add_identify,
+        add_simulate, add_bench, add_table, add_batch, add_sweep,
+    ):  # fmt: skip
+        add(commands, handlers)
+    return parser
+
+
+def _json(sub: argparse.ArgumentParser, text: str = "print JSON only") -> None:
+    sub.add_argument("--json", action="store_true", help=text)
+
+
+def add_check(commands, handlers: dict[str, Handler]) -> None:
+    """``tuner check PROBLEM``."""
+    sub = commands.add_parser("check", help="validate a problem file and summarise it")
+    sub.add_argument("problem", help="problem file (TOML)")
+    _json(sub)
+    sub.set_defaults(run=handlers["check"])
+
+
+def _design_args(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("problem", help="problem file (TOML)")
+    sub.add_argument("--loop", required=True, help="loop name")
+    sub.add_argument(
+        "--design", required=True, help="design file (JSON) or a reference name of the loop"
+    )
+    _json(sub)
+
+
+def add_verify(commands, handlers: dict[str, Handler]) -> None:
+    """``tuner verify PROBLEM --loop L --design D``."""
+    sub = commands.add_parser("verify", help="certify a design against every spec of a loop")
+    _design_args(sub)
+    sub.set_defaults(run=handlers["verify"])
+
+
+def add_evaluate(commands, handlers: dict[str, Handler]) -> None:
+    """``tuner evaluate PROBLEM --loop L --design D``."""
+    sub = commands.add_parser(
+        "evaluate", help="score a design's step responses over the plant family"
+    )
+    _design_args(sub)
+    sub.set_defaults(run=handlers["evaluate"])
+
+
+def method_flags() -> list[Flag]:
+    """Every designer's flags, each once, in the registry's order."""
+    found: dict[str, Flag] = {}
+    for designer in DESIGNERS.values():
+        for flag in designer.flags:
+            found.setdefault(flag.name, flag)
+    return list(found.values())
+
+
+def add_design(commands, handlers: dict[str, Handler]) -> None:
+    """``tuner design PROBLEM --loop L [--method M] [method flags]``."""
+    sub = commands.add_parser("design", help="design a controller for a loop, certified")
+    sub.add_argument("problem", help="problem file (TOML)")
+    sub.add_argument(
+        "--loop", required=True, action="append", help="loop name (repeatable), or 'all'"
+    )
+    sub.add_argument("--method", default="qft", choices=list(DESIGNERS), help="design method")
+    for flag in method_flags():
+        if flag.type is None:
+            sub.add_argument(flag.name, action="store_true", default=None, help=flag.help)
+        else:
+            sub.add_argument(
+                flag.name, type=flag.type, metavar=flag.metavar, help=flag.help,
+                action="append" if flag.repeat else "store",
+            )  # fmt: skip
+    _json(sub, "print the JSON record only")
+    sub.add_argument(
+        "--out", type=Path, help="also write the record here (JSON; a folder for several loops)"
+    )
+    sub.add_argument(
+        "--compare", action="store_true", help="score the design beside the loop's references"
+    )
+    sub.add_argument("--plot", type=Path, help="also draw the design's figures into this folder")
+    sub.set_defaults(run=handlers["design"])
+
+
+def add_reproduce(commands, handlers: dict[str, Handler]) -> None:
+    """``tuner reproduce NAME``."""
+    sub = commands.add_parser("reproduce", help="recompute a paper's published tables")
+    sub.add_argument("name", help="reproduction name (e.g. paper) or file")
+    _json(sub)
+    sub.add_argument("--out", type=Path, help="also write the records and tables here")
+    sub.set_defaults(run=handlers["reproduce"])
+
+
+def add_identify(commands, handlers: dict[str, Handler]) -> None:
+    """``tuner identify ROBOT --points N``."""
+    sub = commands.add_parser(
+        "identify", help="identify a robot's joint plants K/(s(Ts+1)) from voltage steps"
+    )
+    sub.add_argument("robot", help="robot file (TOML), e.g. problems/robots/puma560.toml")
+    sub.add_argument("--joints", default="1,2,3", help="joint numbers, comma-separated")
+    sub.add_argument("--points", type=int, required=True, help="operating points per joint")
+    sub.add_argument("--specs", help="template problem: each loop's specs are copied from it")
+    sub.add_argument("--seed", type=int, help="seed of the operating points and the noise")
+    sub.add_argument("--noise", type=float, help="encoder noise, rad (standard deviation)")
+    sub.add_argument(
+        "--out", type=Path, help="write the problem here (TOML), and the fits beside it (.json)"
+    )
+    _json(sub, "print the fits as JSON only")
+    sub.set_defaults(run=handlers["identify"])
+
+
+def add_simulate(commands, handlers: dict[str, Handler]) -> None:
+    """``tuner simulate ROBOT --designs ...``."""
+    sub = commands.add_parser(
+        "simulate", help="run joint designs on the nonlinear robot, all joints at once"
+    )
+    sub.add_argument("robot", help="robot file (TOML)")
+    sub.add_argument(
+        "--designs", nargs="+", required=True, type=Path, help="design files or folders of them"
+    )
+    sub.add_argument(
+        "--problem", help="the identified problem of the designs (adds the linear predictions)"
+    )
+    sub.add_argument("--configurations", type=int, help="step tests at this many configs")
+    sub.add_argument("--step", type=float, help="step size of every joint, rad")
+    sub.add_argument("--horizon", type=float, help="simulated time per case, s")
+    sub.add_argument("--seed", type=int, help="seed of the configurations")
+    sub.add_argument("--out", type=Path, help="write validation.json and README.md here")
+    sub.add_argument("--plot", type=Path, help="draw every case's trajectories here")
+    _json(sub)
+    sub.set_defaults(run=handlers["simulate"])
+
+
+def add_bench(commands, handlers: dict[str, Handler]) -> None:
+    """``tuner bench PROBLEM``."""
+    sub = commands.add_parser("bench", help="every design method on every loop, scored alike")
+    sub.add_argument("problem", help="problem file (TOML)")
+    sub.add_argument(
+        "--methods", help="comma-separated methods (default: every available one, and reference)"
+    )
+    sub.add_argument("--loop", action="append", help="loop name (repeatable; default: all)")
+    sub.add_argument("--out", type=Path, help="output folder (default: results/PROBLEM_NAME)")
+    sub.add_argument("--samples", type=int, help="random plants scored per loop")
+    sub.add_argument("--seed", type=int, help="seed of the random plants")
+    sub.add_argument("--no-plots", action="store_true", help="write no figures")
+    sub.add_argument(
+        "--robot",
+        type=Path,
+        help="robot file (e.g. problems/robots/puma560.toml): also validate every method's "
+        "joint designs on the nonlinear robot (PROBLEM should be its identified problem)",
+    )
+    sub.set_defaults(run=handlers["bench"])
+
+
+def add_table(commands, handlers: dict[str, Handler]) -> None:
+    """``tuner table RECORDS``."""
+    sub = commands.add_parser("table", help="render benchmark records as a table")
+    sub.add_argument("records", help="records file (JSON lines, from tuner bench)")
+    sub.add_argument("--format", default="markdown", choices=["markdown", "latex", "csv"])
+    sub.add_argument("--layout", default="summary", choices=["summary", "paper", "versus", "robot"])
+    sub.set_defaults(run=handlers["table"])
+
+
+def _parallel(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("--workers", type=int, default=1, help="parallel worker processes")
+    sub.add_argument(
+        "--scheduler", help="run on Dask: a scheduler address, or 'local' for a LocalCluster"
+    )
+
+
+def add_batch(commands, handlers: dict[str, Handler]) -> None:
+    """``tuner batch PLAN``."""
+    sub = commands.add_parser(
+        "batch", help="run a plan: problems x loops x methods x option grids, in parallel"
+    )
+    sub.add_argument("plan", help="plan file (TOML), e.g. problems/plans/manipulator-batch.toml")
+    sub.add_argument("--out", type=Path, help="output folder (default: results/batch/PLAN_NAME)")
+    _parallel(sub)
+    sub.add_argument("--resume", action="store_true", help="skip the tasks done before")
+    sub.set_defaults(run=handlers["batch"])
+
+
+def add_sweep(commands, handlers: dict[str, Handler]) -> None:
+    """``tuner sweep SPACE`` and ``tuner sweep show STUDY``."""
+    sub = commands.add_parser(
+        "sweep", help="optuna study over a design space (or 'sweep show STUDY': its state)"
+    )
+    sub.add_argument("space", help="space file (TOML), or 'show'")
+    sub.add_argument("study", nargs="?", help="with 'show': the study name")
+    sub.add_argument("--out", type=Path, help="output folder (default: results/sweep/NAME)")
+    sub.add_argument("--storage", help="optuna storage URL (default: sqlite in --out)")
+    sub.add_argument("--trials", type=int, help="trials the study should hold in total")
+    sub.add_argument("--timeout", type=float, help="stop starting trials after this many s")
+    _parallel(sub)
+    sub.set_defaults(run=handlers["sweep"])

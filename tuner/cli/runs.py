@@ -1,0 +1,76 @@
+"""The handlers of ``tuner batch`` and ``tuner sweep`` (many designs at once)."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+from pathlib import Path
+
+from tuner import api
+from tuner.cli.commands import EXIT_OK, command_line
+from tuner.errors import SpecError
+
+
+def batch(args: argparse.Namespace) -> int:
+    """``tuner batch``: run a plan's tasks (resumable), then write records and tables."""
+    from tuner.runs import batch as batches
+
+    plan = batches.load(args.plan)
+    out = args.out if args.out is not None else Path("results") / "batch" / plan.name
+    try:
+        outcome = batches.run(
+            plan, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+            log=batches.progress,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        batches.progress(f"interrupted; the finished tasks are in {out / batches.TASKS}, --resume")
+        raise
+    written = batches.write(plan, outcome, out, command=command_line(args))
+    batches.progress(f"wrote {len(written)} file(s) into {out}")
+    print(api.table(outcome.records), end="")
+    return EXIT_OK
+
+
+def sweep(args: argparse.Namespace) -> int:
+    """``tuner sweep SPACE`` (run or resume a study, then report it) or ``tuner sweep show``."""
+    from tuner.runs import sweep as sweeps
+
+    if args.space == "show":
+        if not args.study:
+            raise SpecError("tuner sweep show needs the study name", expected="sweep show STUDY")
+        out = args.out if args.out is not None else Path("results") / "sweep" / args.study
+        storage = args.storage or sweeps.default_storage(out)
+        sys.stdout.write(sweeps.summary(sweeps.load_study(args.study, storage), storage))
+        return EXIT_OK
+    if args.study is not None:
+        raise SpecError("unexpected argument", expected="tuner sweep SPACE.toml", got=args.study)
+    sweeps.check_trials(args.trials, args.timeout)
+    space = sweeps.load(args.space)
+    out = args.out if args.out is not None else Path("results") / "sweep" / space.name
+    storage = args.storage or sweeps.default_storage(out)
+    command = command_line(args)
+    try:
+        seconds = sweeps.run(
+            space, storage, trials=args.trials, timeout=args.timeout, workers=args.workers,
+            scheduler=args.scheduler,
+        )  # fmt: skip
+    except BaseException:  # Ctrl-C too: every finished trial is in the storage, and in the report
+        # Unless the study was never made (a bad storage): then the error says why, not this.
+        with contextlib.suppress(SpecError):
+            _report(space, storage, out, command)
+        raise
+    study = _report(space, storage, out, command)
+    sweeps.progress(f"{len(study.trials)} trial(s) in the study; this run took {seconds:.1f} s")
+    sys.stdout.write(sweeps.summary(study, storage))
+    return EXIT_OK
+
+
+def _report(space, storage: str, out: Path, command: str):
+    """Write the sweep's report from its study (as it is in the storage); the study."""
+    from tuner.runs import sweep as sweeps
+
+    study = sweeps.load_study(space.name, storage)
+    written = sweeps.report(study, out, command=command, storage=storage)
+    sweeps.progress(f"wrote {len(written)} file(s) into {out}")
+    return study
