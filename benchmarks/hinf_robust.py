@@ -1,20 +1,21 @@
 """Robust fixed-order H∞: tuner's convex-concave designer against a certificate-only global search.
 
 For each joint of the seed paper's manipulator (``problems/manipulator.toml``, its H∞ weights),
-and each structure (``pid``: ``kp + ki/s + kd N s/(s + N)``; ``order-4``: strictly proper, four
-poles), in the same run:
+and each structure (``pid-filter``: ``kp + ki/s + kd N s/(s + N)``; ``order-4``: strictly proper,
+four poles), in the same run:
 
-1. **tuner**: ``tuner.designers.hinf_robust.design`` with its defaults; its ``gamma_worst`` is the
-   certificate's worst-case mixed-sensitivity norm over the dense plant samples.
+1. **tuner**: the ``hinf-robust`` designer (``tuner.designers.designer("hinf-robust")``) with its
+   defaults but the structure; its ``gamma_worst`` is the certificate's worst-case
+   mixed-sensitivity norm over the dense plant samples.
 2. **search**: ``scipy.optimize.differential_evolution`` over the same structure (PID: the
    logarithms of kp, ki, kd, N; order-4: the logarithms of the eight free coefficients, all
    positive, as Hurwitz polynomials' are), whose energy is only the certificate's evaluator
-   (``tuner.verify.mixed_sensitivity_norms``: the worst per-plant norm over the designer's
+   (``tuner.certificate.mixed_sensitivity_norms``: the worst per-plant norm over the designer's
    initial design plants on a lighter grid, unstable = ``PENALTY``), seeded; the winner is
-   re-judged by the full certificate (``tuner.verify.verify``).
+   re-judged by the full certificate (``tuner.certificate.verify``, H∞ scope).
 3. **bound**: the largest per-plant full-order optimum γ* over a set of box plants (corners,
-   edge points and seeded random ones), each from ``tuner.designers.hinf.design(loop,
-   plant=...)``: no controller of any order can do better on the box, so
+   edge points and seeded random ones), each from the ``hinf`` designer with ``{"plant":
+   ...}``: no controller of any order can do better on the box, so
    ``gamma_worst / bound - 1`` bounds how far tuner's result is from the robust optimum.
 4. **paper**: the certificate's norm of the paper's K1-K3 (the loop's ``paper_hinf`` reference).
 
@@ -31,7 +32,6 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import csv  # noqa: E402
-import dataclasses  # noqa: E402
 import datetime  # noqa: E402
 import io  # noqa: E402
 import math  # noqa: E402
@@ -44,18 +44,19 @@ import numpy as np  # noqa: E402
 from scipy.optimize import differential_evolution  # noqa: E402
 
 from tuner import files  # noqa: E402
-from tuner.certificate import mixed_sensitivity_norms, verify  # noqa: E402
-from tuner.designers import hinf, hinf_robust  # noqa: E402
-from tuner.designs import Design  # noqa: E402
+from tuner.certificate import Scope, mixed_sensitivity_norms, verify  # noqa: E402
+from tuner.designers import designer  # noqa: E402
+from tuner.designers.hinf_robust.designer import design_plants  # noqa: E402
+from tuner.designers.hinf_robust.options import HinfRobustOptions  # noqa: E402
+from tuner.designs import Design, Status  # noqa: E402
 from tuner.lti.tf import TF  # noqa: E402
 from tuner.spec import problem as problem_mod  # noqa: E402
 from tuner.spec.problem import Loop  # noqa: E402
-from tuner.spec.specs import QFTSpecs  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEM = "problems/manipulator.toml"
 JOINTS = ("joint1", "joint2", "joint3")
-STRUCTURES = ("pid", "order-4")
+STRUCTURES = ("pid-filter", "order-4")
 COMMAND = "python benchmarks/hinf_robust.py --out results/benchmarks"
 #: Seed of the searches and of the bound's random plants.
 SEED = 2025
@@ -65,7 +66,7 @@ PID_BOUNDS = ((1e-3, 1e3), (1e-7, 1e2), (1e-4, 1e2), (1e-1, 1e4))
 ORDER4_BOUNDS = ((1e-2, 1e6),) * 4 + ((1e-2, 1e7),) * 4
 #: Differential evolution: population multiplier, generation limit, relative tolerance.
 POPSIZE = 15
-MAXITER = {"pid": 200, "order-4": 300}
+MAXITER = {"pid-filter": 200, "order-4": 300}
 TOL = 1e-6
 #: Points of the certificate grid during the search (the winner gets the full 4000).
 SEARCH_POINTS = 1000
@@ -76,18 +77,14 @@ BOUND_EDGE_POINTS = 3
 BOUND_RANDOM = 8
 
 
-def _hinf_loop(loop: Loop) -> Loop:
-    return dataclasses.replace(loop, qft=QFTSpecs())
-
-
 def _certified(loop: Loop, controller: TF) -> tuple[float, bool]:
-    certificate = verify(_hinf_loop(loop), Design(controller, loop=loop.name))
+    certificate = verify(loop, Design(controller, loop=loop.name), scope=Scope.HINF)
     return certificate.spec("hinf_norm").value, certificate.stability.passed
 
 
 def _controller(structure: str, x: np.ndarray) -> TF:
     values = np.exp(x)
-    if structure == "pid":
+    if structure == "pid-filter":
         kp, ki, kd, n = values
         return TF((kp + kd * n, kp * n + ki, ki * n), (1.0, n, 0.0))
     return TF(tuple(values[:4]), (1.0, *values[4:]))
@@ -95,8 +92,7 @@ def _controller(structure: str, x: np.ndarray) -> TF:
 
 def search(loop: Loop, structure: str) -> dict[str, Any]:
     """Differential evolution on the certificate's worst per-plant norm."""
-    samples = hinf_robust.design_plants(loop)
-    hinf_loop = _hinf_loop(loop)
+    samples = design_plants(loop, HinfRobustOptions().design_set)
     calls = 0
 
     def energy(x: np.ndarray) -> float:
@@ -104,11 +100,11 @@ def search(loop: Loop, structure: str) -> dict[str, Any]:
         calls += 1
         design = Design(_controller(structure, x), loop=loop.name)
         worst = float(
-            np.max(mixed_sensitivity_norms(hinf_loop, design, samples, points=SEARCH_POINTS).norms)
+            np.max(mixed_sensitivity_norms(loop, design, samples, points=SEARCH_POINTS).norms)
         )
         return worst if math.isfinite(worst) else PENALTY
 
-    bounds = PID_BOUNDS if structure == "pid" else ORDER4_BOUNDS
+    bounds = PID_BOUNDS if structure == "pid-filter" else ORDER4_BOUNDS
     start = time.perf_counter()
     result = differential_evolution(
         energy, [(math.log(lo), math.log(hi)) for lo, hi in bounds], popsize=POPSIZE,
@@ -128,13 +124,13 @@ def search(loop: Loop, structure: str) -> dict[str, Any]:
 
 def ours(loop: Loop, structure: str) -> dict[str, Any]:
     start = time.perf_counter()
-    record = hinf_robust.design(loop, structure=structure)
+    record = designer("hinf-robust").run(loop, {"controller": structure})
     seconds = time.perf_counter() - start
-    info = record.info
+    info = record.details
     return {
         "gamma": info.get("gamma_worst", math.inf),
         "gamma_nominal": info.get("gamma_nominal"),
-        "status": record.status,
+        "status": str(record.status),
         "seconds": seconds,
         "iterations": info.get("iterations"),
         "solves": info.get("solves"),
@@ -157,10 +153,10 @@ def bound(loop: Loop) -> dict[str, Any]:
     best: dict[str, Any] = {"gamma": -math.inf}
     for i in range(len(samples)):
         point = samples.point(i)
-        record = hinf.design(loop, plant=point)
-        gamma = record.info.get("gamma_optimal", math.nan)
-        if record.status == "certified" and gamma > best["gamma"]:
-            best = {"gamma": gamma, "achieved": record.info.get("gamma"), "parameters": point}
+        record = designer("hinf").run(loop, {"plant": point})
+        gamma = record.details.get("gamma_optimal", math.nan)
+        if record.status is Status.CERTIFIED and gamma > best["gamma"]:
+            best = {"gamma": gamma, "achieved": record.details.get("gamma"), "parameters": point}
     best.update(plants=len(samples), seconds=time.perf_counter() - start)
     return best
 

@@ -1,4 +1,4 @@
-"""Tests of tuner.designers.hinf_robust, the robust fixed-order H∞ designer (cvxpy/Clarabel).
+"""Tests of the robust fixed-order H∞ designer (``hinf-robust``), through its public API.
 
 Reference values and where they come from:
 
@@ -8,18 +8,20 @@ Reference values and where they come from:
   ``control/tests/robust_test.py::TestMixsyn::testSiso`` asserts it with ``atol = 1e-2``). At
   the optimum one of the central controller's four states decouples (its pole goes to
   infinity: Glover & Doyle 1988), so a proper order-3 structure can reach the optimum.
-- The full-order LMI synthesis :func:`tuner.designers.hinf.design` (Gahinet & Apkarian), run
-  in the same session, for the per-plant optimum γ* no controller can beat.
-- Every γ asserted of a design is recomputed here by the certificate (:func:`tuner.verify.verify`
-  or :func:`tuner.verify.mixed_sensitivity_norms`), never read from the designer alone, and
-  stability by the roots of the closed-loop characteristic polynomials (numpy).
+- The full-order LMI synthesis (the ``hinf`` designer, Gahinet & Apkarian), run in the same
+  session, for the per-plant optimum γ* no controller can beat.
+- The seed paper's joint 3 (``problems/manipulator.toml``): its committed robust design,
+  ``results/manipulator/records.jsonl`` and ``tests/golden/outputs/design_robust.json`` (both
+  made before the redesign, issue 15), reproduced within the designer's documented tolerance
+  (``tests/test_results.py``: γ within twice ``iterations.rtol``, the controller's response
+  within 2 % from 0.01 to 1000 rad/s), and the paper's K3 (the loop's ``paper_hinf``).
+- Every γ asserted of a design is recomputed here by the certificate (:func:`verify` or
+  :func:`mixed_sensitivity_norms`), never read from the designer alone, and stability by the
+  roots of the closed-loop characteristic polynomials (numpy).
 """
 
 from __future__ import annotations
 
-import contextlib
-import dataclasses
-import io
 import json
 from pathlib import Path
 
@@ -27,21 +29,26 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from tuner.certificate import mixed_sensitivity_norms, verify
-from tuner.cli import main
-from tuner.designers import hinf, hinf_robust
-from tuner.designers.hinf_robust import Structure
-from tuner.designs import Design
-from tuner.errors import SpecError
+from tuner.certificate import Scope, mixed_sensitivity_norms, verify
+from tuner.designers import designer
+from tuner.designers.hinf_robust.designer import design_plants
+from tuner.designers.hinf_robust.options import HinfRobustOptions
+from tuner.designers.hinf_robust.structures import Parametrisation
+from tuner.designs import Design, Status
+from tuner.errors import SpecError, UnsupportedProblem
 from tuner.lti.loops import rational_plant
 from tuner.lti.tf import TF
 from tuner.spec.problem import from_dict, load
-from tuner.spec.specs import QFTSpecs
+from tuner.spec.specs import ControllerStructure
 
-MANIPULATOR = Path(__file__).resolve().parents[2] / "problems" / "manipulator.toml"
+ROOT = Path(__file__).resolve().parents[2]
+MANIPULATOR = ROOT / "problems" / "manipulator.toml"
+GOLDEN = ROOT / "tests" / "golden" / "outputs" / "design_robust.json"
 #: S&P Example 2.11 (one plant), and the same plant with a gain k in [0.5, 2].
 SP_PLANT = "200/((10*s + 1)*(0.05*s + 1)^2)"
 SP_WEIGHTS = {"WS": "(s/1.5 + 10)/(s + 1e-3)", "WU": "1"}
+ROBUST = designer("hinf-robust")
+HINF = designer("hinf")
 
 
 def _loop(plant: str, parameters: dict | None = None):
@@ -51,20 +58,84 @@ def _loop(plant: str, parameters: dict | None = None):
     return from_dict({"name": "t", "loops": {"l": table}}).loop("l")
 
 
+def _certified_norm(loop, record: Design) -> float:
+    return verify(loop, record, scope=Scope.HINF).spec("hinf_norm").value
+
+
 @pytest.fixture(scope="module")
 def joint3():
-    """The seed paper's joint 3, designed through the command line (its JSON record read back)."""
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out):
-        code = main(["design", str(MANIPULATOR), "--loop", "joint3", "--method", "hinf-robust",
-                     "--structure", "pid", "--json"])  # fmt: skip
-    record = json.loads(out.getvalue())
-    assert code == 0 and record["method"] == "hinf-robust"
-    return load(MANIPULATOR).loop("joint3"), record
+    """The seed paper's joint 3, designed with the default options."""
+    loop = load(MANIPULATOR).loop("joint3")
+    return loop, ROBUST.run(loop, {})
 
 
-def _certified_norm(loop, record: Design) -> float:
-    return verify(dataclasses.replace(loop, qft=QFTSpecs()), record).spec("hinf_norm").value
+# --- options ------------------------------------------------------------------------------------
+
+
+def test_options_round_trip_through_json():
+    data = {
+        "controller": {"structure": "order-3", "proper": True, "integrator": True},
+        "init": {"num": [2.0, 1.0], "den": [1.0, 3.0]},
+        "design_set": {"random": 7, "decades": 2.5},
+        "iterations": {"step_range": [1e-3, 0.25], "clarabel": {"max_iter": 50}},
+        "exchange": {"cluster": [0.95, 1.0, 1.05]},
+        "initial": {"shaping_grid": [1e-2, 1e3, 31]},
+    }
+    options = HinfRobustOptions.from_dict(data)
+    assert options.controller == ControllerStructure("order", order=3, proper=True, integrator=True)
+    assert options.init == TF((2.0, 1.0), (1.0, 3.0))
+    assert HinfRobustOptions.from_dict(json.loads(json.dumps(options.to_dict()))) == options
+    assert HinfRobustOptions.from_dict(HinfRobustOptions().to_dict()) == HinfRobustOptions()
+
+
+def test_unknown_option_is_a_located_spec_error():
+    loop = _loop(SP_PLANT)
+    with pytest.raises(SpecError, match="unknown option 'order'") as caught:
+        ROBUST.run(loop, {"order": 3})  # the hinf designer's option, not this one's
+    assert caught.value.key == "options.order"
+    with pytest.raises(SpecError, match="unknown option 'tolerance'") as caught:
+        ROBUST.run(loop, {"iterations": {"tolerance": 1e-3}})
+    assert caught.value.key == "options.iterations.tolerance"
+
+
+def test_ideal_pid_is_refused_with_the_structure_to_use():
+    with pytest.raises(SpecError, match=r"ideal PID .* improper") as caught:
+        HinfRobustOptions(controller=ControllerStructure("pid"))
+    assert caught.value.key == "controller" and "pid-filter" in caught.value.expected
+    with pytest.raises(SpecError, match="ideal PID") as caught:
+        ROBUST.run(_loop(SP_PLANT), {"controller": "pid"})
+    assert caught.value.key == "options.controller"
+
+
+def test_bad_input_is_refused():
+    loop = _loop(SP_PLANT)
+    with pytest.raises(SpecError, match="unknown controller structure"):
+        ROBUST.run(loop, {"controller": "order-x"})
+    with pytest.raises(SpecError, match="does not shape a 'lead-lag'"):
+        ROBUST.run(loop, {"controller": "lead-lag"})
+    with pytest.raises(SpecError, match="filter is a pid-filter option"):
+        ROBUST.run(loop, {"controller": {"structure": "order-2", "filter": 5.0}})
+    with pytest.raises(SpecError, match="initial controller"):
+        ROBUST.run(loop, {"init": "guess"})
+    bare = from_dict({"name": "t", "loops": {"l": {"plant": "1/(s + 1)"}}}).loop("l")
+    with pytest.raises(UnsupportedProblem, match="no H∞ weights"):
+        ROBUST.run(bare, {})
+    with pytest.raises(SpecError, match="unknown method"):
+        designer("nope")
+
+
+def test_flags_become_the_controller_structure():
+    flags = ROBUST.options_from_flags
+    assert ROBUST.options(flags({"structure": "pid", "filter": 20.0})).controller == (
+        ControllerStructure("pid-filter", filter=20.0)
+    )
+    chosen = ROBUST.options(flags({"structure": "order-3", "proper": True, "init": "qft"}))
+    assert chosen.controller == ControllerStructure("order", order=3, proper=True)
+    assert chosen.init == "qft"
+    with pytest.raises(SpecError, match="fixed filter"):
+        flags({"structure": "order-3", "filter": 5.0})
+    with pytest.raises(SpecError, match="unknown structure"):
+        flags({"structure": "order-x"})
 
 
 # --- structures ---------------------------------------------------------------------------------
@@ -74,23 +145,43 @@ def test_pid_structure_round_trips_named_gains():
     kp, ki, kd, n = 3.0, 0.5, 0.2, 40.0
     # kp + ki/s + kd N s/(s + N) over the common denominator s (s + N).
     pid = TF((kp + kd * n, kp * n + ki, ki * n), (1.0, n, 0.0))
-    shape = Structure.parse("pid")
-    z = shape.fit(pid, a=100.0)
-    assert shape.gains(z) == pytest.approx({"kp": kp, "ki": ki, "kd": kd, "N": n})
-    assert shape.tf(z) == pid
+    for structure, size in ((ControllerStructure("pid-filter"), 4),
+                            (ControllerStructure("pid-filter", filter=n), 3)):  # fmt: skip
+        shape = Parametrisation.of(structure)
+        z = shape.fit(pid, a=100.0)
+        assert z.size == shape.size == size
+        assert shape.gains(z) == pytest.approx({"kp": kp, "ki": ki, "kd": kd, "N": n})
+        assert shape.tf(z) == pid
 
 
 def test_order_n_fit_pads_and_rolls_off():
-    shape = Structure.parse("order-3")  # strictly proper
+    shape = Parametrisation.of(ControllerStructure("order", order=3))  # strictly proper
     z = shape.fit(TF((2.0, 1.0), (1.0, 3.0)), a=10.0)  # biproper, order 1
     X, Y = shape.split(z)
     assert len(Y) == 4 and len(X) == 3 and Y[0] == 1.0
+    assert shape.gains(z) is None
     # The same controller times 10/(s + 10) (roll-off), padded by (s + 10) (cancels).
     w = np.array([0.1, 1.0, 30.0])
     expected = (2j * w + 1) / (1j * w + 3) * 10 / (1j * w + 10)
     assert np.polyval(X, 1j * w) / np.polyval(Y, 1j * w) == pytest.approx(expected)
-    integrating = Structure.parse("order-2", proper=True, integrator=True)
+    integrating = Parametrisation.of(
+        ControllerStructure("order", order=2, proper=True, integrator=True)
+    )
     assert integrating.split(integrating.fit(TF((1.0, 1.0), (1.0, 2.0, 1.0)), a=5.0))[1][-1] == 0
+    with pytest.raises(SpecError, match="does not fit order-1"):
+        Parametrisation.of(ControllerStructure("order", order=1)).fit(
+            TF((1.0,), (1.0, 2.0, 1.0)), a=5.0
+        )
+
+
+def test_design_plants_are_the_box_without_repeats():
+    loop = load(MANIPULATOR).loop("joint3")
+    options = HinfRobustOptions().design_set
+    samples = design_plants(loop, options)
+    # Nominal (a corner here), 4 corners, 3 points per edge (4 edge midpoints), 4 random.
+    assert len(samples) == 12
+    assert samples.point(0) == dict(loop.plant.nominal)
+    assert len(samples.unique()) == len(samples)
 
 
 # --- known answers ------------------------------------------------------------------------------
@@ -98,64 +189,30 @@ def test_order_n_fit_pads_and_rolls_off():
 
 def test_single_plant_reaches_the_full_order_optimum():
     loop = _loop(SP_PLANT)
-    full = hinf.design(loop)
-    record = hinf_robust.design(loop, structure="order-3", proper=True, init="loop-shaping")
-    assert record.status == "certified"
+    full = HINF.run(loop, {})
+    options = {"controller": {"structure": "order-3", "proper": True}, "init": "loop-shaping"}
+    record = ROBUST.run(loop, options)
+    assert record.status is Status.CERTIFIED
     gamma = _certified_norm(loop, record)
     assert gamma == pytest.approx(1.37, abs=1e-2)  # S&P Example 2.11
     # Not below the LMI optimum γ* (up to its solver tolerance), and as good as the full-order
     # controller (γ_r 0.1 % above the optimum).
-    assert full.info["gamma_optimal"] * (1 - 1e-4) <= gamma <= full.info["gamma"] * (1 + 1e-3)
+    optimal, achieved = full.details["gamma_optimal"], full.details["gamma"]
+    assert optimal * (1 - 1e-4) <= gamma <= achieved * (1 + 1e-3)
 
 
+@pytest.mark.slow
 def test_worst_plant_of_a_gain_family_is_the_corner_the_sweep_finds():
     loop = _loop("k*" + SP_PLANT, {"k": [0.5, 2.0]})
-    record = hinf_robust.design(loop, structure="pid")
-    assert record.status == "certified"
+    record = ROBUST.run(loop, {"controller": "pid-filter"})
+    assert record.status is Status.CERTIFIED
     # Independent sweep of the gain with the certificate's evaluator.
     sweep = loop.plant.points([{"k": k} for k in np.linspace(0.5, 2.0, 151)])
     norms = mixed_sensitivity_norms(loop, record, sweep)
     worst = norms.samples.point(norms.worst())["k"]
     assert worst in (0.5, 2.0)  # a corner of the box
-    assert record.info["worst_plant"]["parameters"]["k"] == pytest.approx(worst)
-    assert record.info["gamma_worst"] == pytest.approx(norms.norms.max(), rel=1e-3)
-
-
-# --- guarantees on the seed paper (designed through the command line) --------------------------
-
-
-def test_returned_design_is_stable_on_every_sample_and_reports_the_certified_gamma(joint3):
-    loop, data = joint3
-    record = Design.from_dict(data)
-    assert record.status == "certified"
-    assert {"gamma_nominal", "worst_plant", "iterations", "timings", "gains"} <= set(data)
-    # Stability by the roots of every dense sample's characteristic polynomial.
-    samples = loop.plant.dense(600, 20260917)
-    num, den = rational_plant(loop.plant.evaluate(samples))
-    c = record.controller
-    for n, d in zip(np.broadcast_to(num, (len(samples), num.shape[1])), den, strict=True):
-        poles = np.roots(np.polyadd(np.polymul(d, c.den), np.polymul(n, c.num)))
-        assert np.all(poles.real < 0)
-    assert record.info["gamma_worst"] == _certified_norm(loop, record)
-    nominal = mixed_sensitivity_norms(loop, record, loop.plant.nominal_sample()).norms[0]
-    assert record.info["gamma_nominal"] == pytest.approx(nominal)
-    # Below the paper's K3 (certified alike) and above every per-plant optimum.
-    paper = _certified_norm(loop, loop.reference("paper_hinf").design("joint3"))
-    assert record.info["gamma_worst"] < paper
-    corner = hinf.design(loop, plant=record.info["worst_plant"]["parameters"])
-    assert record.info["gamma_worst"] >= corner.info["gamma_optimal"] * (1 - 1e-4)
-    gains = record.info["gains"]
-    assert set(gains) == {"kp", "ki", "kd", "N"} and gains["N"] > 0
-
-
-# --- failure modes ------------------------------------------------------------------------------
-
-
-def test_no_stabilising_initial_controller_is_infeasible_with_the_reason():
-    loop = _loop(SP_PLANT)
-    record = hinf_robust.design(loop, structure="pid", init=TF((-5.0, -1.0), (1.0, 0.0)))
-    assert record.status == "infeasible"
-    assert "no stabilising initial controller" in record.info["diagnosis"][0]["reason"]
+    assert record.details["worst_plant"]["parameters"]["k"] == pytest.approx(worst)
+    assert record.details["gamma_worst"] == pytest.approx(norms.norms.max(), rel=1e-3)
 
 
 def test_starting_near_the_optimum_neither_loses_nor_beats_it():
@@ -164,13 +221,72 @@ def test_starting_near_the_optimum_neither_loses_nor_beats_it():
     # the LMI optimum. (Which stop reason ends them, and after how many iterations, is the
     # solver's path and is not asserted.)
     loop = _loop(SP_PLANT)
-    full = hinf.design(loop)
+    full = HINF.run(loop, {})
     start = _certified_norm(loop, Design(full.controller))
-    record = hinf_robust.design(loop, structure="order-4", proper=True, init=full.controller)
-    assert record.status == "certified"
-    gamma = record.info["gamma_worst"]
+    options = {"controller": {"structure": "order-4", "proper": True},
+               "init": full.controller.to_dict()}  # fmt: skip
+    record = ROBUST.run(loop, options)
+    assert record.status is Status.CERTIFIED
+    gamma = record.details["gamma_worst"]
     assert gamma == pytest.approx(_certified_norm(loop, record), rel=1e-12)
-    assert full.info["gamma_optimal"] * (1 - 1e-4) <= gamma <= start * (1 + 1e-6)
+    assert full.details["gamma_optimal"] * (1 - 1e-4) <= gamma <= start * (1 + 1e-6)
+
+
+# --- guarantees on the seed paper ---------------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_returned_design_is_stable_on_every_sample_and_reports_the_certified_gamma(joint3):
+    loop, record = joint3
+    assert record.status is Status.CERTIFIED and record.method == "hinf-robust"
+    assert list(record.details) == [d.name for d in ROBUST.details]
+    assert record.options == HinfRobustOptions().to_dict()
+    assert record.details["structure"] == "pid-filter"
+    # Stability by the roots of every dense sample's characteristic polynomial.
+    samples = loop.plant.dense(600, 20260917)
+    num, den = rational_plant(loop.plant.evaluate(samples))
+    c = record.controller
+    for n, d in zip(np.broadcast_to(num, (len(samples), num.shape[1])), den, strict=True):
+        poles = np.roots(np.polyadd(np.polymul(d, c.den), np.polymul(n, c.num)))
+        assert np.all(poles.real < 0)
+    assert record.details["gamma_worst"] == _certified_norm(loop, record)
+    nominal = mixed_sensitivity_norms(loop, record, loop.plant.nominal_sample()).norms[0]
+    assert record.details["gamma_nominal"] == pytest.approx(nominal)
+    # Below the paper's K3 (certified alike) and above every per-plant optimum.
+    paper = _certified_norm(loop, loop.reference("paper_hinf").design("joint3"))
+    assert record.details["gamma_worst"] < paper
+    corner = HINF.run(loop, {"plant": record.details["worst_plant"]["parameters"]})
+    assert record.details["gamma_worst"] >= corner.details["gamma_optimal"] * (1 - 1e-4)
+    gains = record.details["gains"]
+    assert set(gains) == {"kp", "ki", "kd", "N"} and gains["N"] > 0
+
+
+@pytest.mark.slow
+def test_seed_design_reproduces_the_committed_one(joint3):
+    _, record = joint3
+    committed = json.loads(GOLDEN.read_text())
+    assert record.status == committed["status"]
+    for key in ("gamma_worst", "gamma_nominal"):
+        assert record.details[key] == pytest.approx(committed[key], rel=2e-3)
+    w = np.logspace(-2, 3, 101)
+    ours = record.controller.num, record.controller.den
+    theirs = committed["controller"]["num"], committed["controller"]["den"]
+    ratio = (np.polyval(ours[0], 1j * w) / np.polyval(ours[1], 1j * w)) / (
+        np.polyval(theirs[0], 1j * w) / np.polyval(theirs[1], 1j * w)
+    )
+    assert np.all(np.abs(ratio - 1.0) <= 0.02)
+
+
+# --- failure modes ------------------------------------------------------------------------------
+
+
+def test_no_stabilising_initial_controller_is_infeasible_with_the_reason():
+    loop = _loop(SP_PLANT)
+    options = {"controller": "pid-filter", "init": {"num": [-5.0, -1.0], "den": [1.0, 0.0]}}
+    record = ROBUST.run(loop, options)
+    assert record.status is Status.INFEASIBLE
+    assert "no stabilising initial controller" in record.diagnosis[0]["reason"]
+    assert record.details["init"][0]["reason"] == "does not stabilise every design plant"
 
 
 def test_solver_error_is_a_failed_status(monkeypatch):
@@ -178,26 +294,6 @@ def test_solver_error_is_a_failed_status(monkeypatch):
         raise cp.error.SolverError("broken on purpose")
 
     monkeypatch.setattr(cp.Problem, "solve", broken)
-    record = hinf_robust.design(_loop(SP_PLANT), structure="pid", init="loop-shaping")
-    assert record.status == "failed"
-    assert "solver error" in record.info["diagnosis"][0]["reason"]
-
-
-def test_bad_input_is_refused():
-    with pytest.raises(SpecError, match="unknown structure"):
-        hinf_robust.design(_loop(SP_PLANT), structure="order-x")
-    with pytest.raises(SpecError, match="initial controller"):
-        hinf_robust.design(_loop(SP_PLANT), init="guess")
-    bare = from_dict({"name": "t", "loops": {"l": {"plant": "1/(s + 1)"}}}).loop("l")
-    with pytest.raises(SpecError, match="no H∞ weights"):
-        hinf_robust.design(bare)
-
-
-# --- command line -------------------------------------------------------------------------------
-
-
-def test_cli_rejects_options_of_other_methods():
-    with pytest.raises(SystemExit):
-        main(["design", str(MANIPULATOR), "--loop", "joint3", "--method", "nope"])
-    assert main(["design", str(MANIPULATOR), "--loop", "joint3", "--method", "hinf-robust",
-                 "--order", "3"]) == 2  # fmt: skip
+    record = ROBUST.run(_loop(SP_PLANT), {"controller": "pid-filter", "init": "loop-shaping"})
+    assert record.status is Status.FAILED
+    assert "solver error" in record.diagnosis[0]["reason"]

@@ -9,7 +9,14 @@ with the design set's (``docs/methods.md``).
 
 This module holds the designer's contract only (imported by the registry without cvxpy):
 - :mod:`~tuner.designers.hinf_robust.options`: its options;
-- :mod:`~tuner.designers.hinf_robust.iterations`: the formulation, iterations and exchange.
+- :mod:`~tuner.designers.hinf_robust.structures`: a controller structure as ``K = X/Y`` affine in
+  its coefficients;
+- :mod:`~tuner.designers.hinf_robust.formulation`: what every step shares (parametrisation,
+  weights, design set and its plants' coefficients) and the exact design-set norm;
+- :mod:`~tuner.designers.hinf_robust.socp`: the linearised cones, bisection on γ, stability
+  repair and the convex-concave iterations (cvxpy);
+- :mod:`~tuner.designers.hinf_robust.initial`: the initial controllers;
+- :mod:`~tuner.designers.hinf_robust.designer`: the design set, exchange rounds and record.
 """
 
 from __future__ import annotations
@@ -68,9 +75,9 @@ class HinfRobust(Designer):
 
     def design(self, loop: Loop, options: HinfRobustOptions) -> Design:
         """One controller of the structure for the whole box (``docs/methods.md``)."""
-        from tuner.designers.hinf_robust import iterations  # cvxpy: imported when designing
+        from tuner.designers.hinf_robust import designer  # cvxpy: imported when designing
 
-        return iterations.design(self, loop, options)
+        return designer.design(self, loop, options)
 
     def options_from_flags(self, given: Mapping[str, Any]) -> dict[str, Any]:
         """``--structure pid`` (with ``--filter``) or ``order-N`` (with ``--proper`` and

@@ -71,8 +71,9 @@ class ExchangeOptions(Options):
         1e-3, help="stop when the certified worst case is within this of the design-set γ"
     )
     cluster: tuple[float, ...] = option(
-        CLUSTER, help="frequencies added around each worst frequency (factors on it)"
-    )
+        CLUSTER, help="frequencies added around each worst frequency, and around each frequency "
+        "a stability repair adds (factors on it)",
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -129,5 +130,15 @@ class HinfRobustOptions(Options):
     initial: InitOptions = option(InitOptions(), help="the initial controllers")
 
     def __post_init__(self) -> None:
-        if self.controller.kind not in STRUCTURES:
-            raise unknown_structure(self.controller.kind, "hinf-robust", STRUCTURES)
+        kind = self.controller.kind
+        if kind == "pid":
+            raise SpecError(
+                "an ideal PID kp + ki/s + kd s is improper: hinf-robust shapes a PID with a "
+                "derivative filter", key="controller",
+                expected="pid-filter (kp + ki/s + kd N s/(s + N)) or order-N", got=kind,
+            )  # fmt: skip
+        if kind not in STRUCTURES:
+            raise unknown_structure(kind, "hinf-robust", STRUCTURES)
+        if kind == "order" and self.controller.filter is not None:
+            raise SpecError("a fixed derivative filter is a pid-filter option",
+                            key="controller.filter", got=self.controller.filter)  # fmt: skip
