@@ -386,7 +386,11 @@ def robot_figures(validation: Any, folder: str | Path, *, robot: str) -> list[Pa
     """Every case of a nonlinear validation drawn into ``folder`` (one PNG per case)."""
     from tuner.harness import figures as drawn
 
-    return drawn.write_robot_figures(validation, Path(folder), robot=robot)
+    folder = Path(folder)
+    return [
+        drawn.write_robot_figure(case, folder / f"{case.scenario.name}.png", robot=robot)
+        for case in validation.cases
+    ]
 
 
 def to_control(

@@ -19,6 +19,7 @@ import pytest
 from tuner.designs import Design, Status
 from tuner.errors import UnsupportedProblem
 from tuner.harness import figures, figures_design
+from tuner.harness.records import value
 from tuner.lti.tf import TF
 from tuner.qft_charts.bounds import bounds
 from tuner.qft_charts.templates import templates
@@ -274,8 +275,8 @@ def test_summary_data_reads_one_value_per_record_and_leaves_gaps():
     np.testing.assert_array_equal(iae.values, [[0.5, np.nan], [np.nan, 0.25]])
     np.testing.assert_array_equal(effort.values, [[2.0, np.nan], [2.0, np.nan]])
     assert np.isnan(peak_s.values).all()  # no loop margins in these records
-    assert figures.record_value(records[0], "itae") == 1.0
-    assert figures.record_value(records[2], "iae") is None
+    assert value(records[0], "itae") == 1.0
+    assert value(records[2], "iae") is None
 
 
 def test_bench_data_of_the_loops_with_designs(manipulator, design):

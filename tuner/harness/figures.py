@@ -32,6 +32,7 @@ from tuner.harness.figures_design import (
     step_times,
     tracking_models,
 )
+from tuner.harness.records import value
 from tuner.report.figures import bench, hinf, qft, sweep
 from tuner.report.figures.data import (
     BenchData,
@@ -130,12 +131,12 @@ def method_steps_data(loop: Loop, designs: Mapping[str, Design]) -> MethodStepsD
     return MethodStepsData(t, titles, steps, tracking_models(loop, t), title)
 
 
-#: Panels of the benchmark summary: title and the record quantity (:func:`record_value`).
+#: Panels of the benchmark summary: title and the record quantity (read by ``records.value``).
 SUMMARY_PANELS = (
     ("worst IAE of r - y (corners and random plants)", "iae"),
     ("worst ITAE of r - y", "itae"),
     ("peak control effort |u|", "peak_effort"),
-    ("peak |S| over the certificate's plants", "peak_sensitivity"),
+    ("peak |S| over the certificate's plants", "peak_s"),
 )
 
 
@@ -144,7 +145,7 @@ def summary_data(records: Sequence[Mapping[str, Any]]) -> SummaryData:
     and ``design``): the loops and designs in their first order among the records that have
     some quantity (a design run that gave none is left out); a missing, non-finite or
     non-positive value is NaN (a gap)."""
-    scored = [r for r in records if any(record_value(r, q) is not None for _, q in SUMMARY_PANELS)]
+    scored = [r for r in records if any(value(r, q) is not None for _, q in SUMMARY_PANELS)]
     loops = tuple(dict.fromkeys(r["loop"] for r in scored))
     labels = tuple(dict.fromkeys(r["design"] for r in scored))
     by_key: dict[tuple[str, str], Mapping[str, Any]] = {}
@@ -154,7 +155,7 @@ def summary_data(records: Sequence[Mapping[str, Any]]) -> SummaryData:
     for title, quantity in SUMMARY_PANELS:
         values = np.full((len(labels), len(loops)), np.nan)
         for (loop, label), r in by_key.items():
-            values[labels.index(label), loops.index(loop)] = _positive(record_value(r, quantity))
+            values[labels.index(label), loops.index(loop)] = _positive(value(r, quantity))
         panels.append(SummaryPanel(title, values))
     return SummaryData(loops, labels, tuple(panels), "Benchmark summary (lower is better)")
 
@@ -189,26 +190,6 @@ def write_bench_figures(
         The written files.
     """
     return bench.benchmark(bench_data(problem, designs, records), folder)
-
-
-# --- record values: STAND-IN for tuner.harness.records.value (being written in parallel) ------
-# Swap: ``from tuner.harness.records import value as record_value`` and delete these two.
-
-#: Where each summary quantity sits in today's benchmark records.
-_RECORD_PATHS = {
-    "iae": ("tracking", "worst", "iae"),
-    "itae": ("tracking", "worst", "itae"),
-    "peak_effort": ("worst", "peak_effort"),
-    "peak_sensitivity": ("loop_margins", "peak_sensitivity", "value"),
-}
-
-
-def record_value(record: Mapping[str, Any], name: str) -> Any:
-    """The quantity ``name`` of a benchmark record (None where absent)."""
-    value: Any = record
-    for key in _RECORD_PATHS[name]:
-        value = value.get(key) if isinstance(value, Mapping) else None
-    return value
 
 
 def _positive(value: Any) -> float:

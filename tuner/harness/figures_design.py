@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from tuner import settings
+from tuner import scoring, settings
 from tuner.designs import Design
 from tuner.lti import poly
 from tuner.lti.grid import crossover_grid, crossover_range, log_grid
@@ -41,7 +41,6 @@ from tuner.report.figures.data import (
     ValidationData,
     Worst,
 )
-from tuner.scoring import evaluate
 from tuner.spec.problem import Loop
 from tuner.spec.specs import MAGNITUDE_KINDS, MagnitudeSpec, TrackingSpec, magnitude
 
@@ -280,11 +279,11 @@ def step_times(loop: Loop) -> np.ndarray:
 def corner_steps(plant: Rational, record: Design, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit-step outputs of the closed loop at every plant of a batch (rows of NaN where it is
     unstable) and which are stable."""
-    closed = evaluate.closed_loop(plant, record)
+    closed = scoring.closed_loop(plant, record)
     stable = closed.well_posed & poly.hurwitz(closed.den)
     y = np.full((stable.size, t.size), np.nan)
     if np.any(stable):
-        y[stable] = evaluate.step_responses(closed.den[stable], [closed.output[stable]], t)[:, 0]
+        y[stable] = scoring.step_responses(closed.den[stable], [closed.output[stable]], t)[:, 0]
     return y, stable
 
 
@@ -306,7 +305,7 @@ def _step(num: np.ndarray, den: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Unit-step response of one proper ``num/den`` (a constant gain needs no realisation)."""
     if den.size == 1:
         return np.full_like(t, num[-1] / den[0])
-    return evaluate.step_responses(den[None, :], [num[None, :]], t)[0, 0]
+    return scoring.step_responses(den[None, :], [num[None, :]], t)[0, 0]
 
 
 # --- mixed sensitivity ------------------------------------------------------------------------
