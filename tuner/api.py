@@ -375,9 +375,9 @@ def load_robot(path: str | Path) -> Any:
 def robot_records(robot: Any, problem: Problem, result: harness.Result, out: Path) -> list[Path]:
     """``tuner bench --robot``: every method's joint designs on the nonlinear robot, as records
     (``robot.jsonl``) and tables (``robot.md/.tex/.csv``) in ``out``."""
-    from tuner.robot import simulate
+    from tuner.robot import validation
 
-    found = simulate.bench_records(robot, problem, result.designs)
+    found = validation.bench_records(robot, problem, result.designs)
     written, _ = output.write_records(out, "robot.jsonl", found, [layouts.ROBOT_LAYOUT])
     return written
 

@@ -24,7 +24,8 @@ from tuner.lti.tf import TF
 from tuner.qft_charts.bounds import bounds
 from tuner.qft_charts.templates import templates
 from tuner.report.figures.data import LoopShapingData, MixedSensitivityData
-from tuner.robot.simulate import Case, Run, Scenario
+from tuner.robot.simulate import Run, Scenario
+from tuner.robot.validation import Case
 from tuner.spec import problem
 
 MANIPULATOR = Path(__file__).resolve().parents[2] / "problems" / "manipulator.toml"

@@ -18,7 +18,7 @@ from tuner.certificate import Scope, verify
 from tuner.designers import DESIGNERS
 from tuner.designers.base import Designer
 from tuner.designers.options import Options, option
-from tuner.designs import Design, Status
+from tuner.designs import Status
 from tuner.errors import SpecError
 from tuner.harness import layouts, output
 from tuner.harness import run as harness

@@ -14,6 +14,8 @@ from tuner.designs import Design
 from tuner.errors import SpecError
 from tuner.lti.tf import TF
 from tuner.robot import identify, simulate
+from tuner.robot import validation as robot_validation
+from tuner.robot.controllers import Controllers
 from tuner.scoring.family import score
 from tuner.spec.problem import from_dict, load
 
@@ -21,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[2]
 MANIPULATOR = ROOT / "problems" / "manipulator.toml"
 
 
-def _response(controllers: simulate.Controllers, k: int, w: np.ndarray) -> np.ndarray:
+def _response(controllers: Controllers, k: int, w: np.ndarray) -> np.ndarray:
     """C(jw) of joint k from the realisation: D0 + D1 jw + C (jwI - A)^-1 B."""
     a, b, c = controllers.a_c, controllers.b_c[:, k], controllers.c_c[k]
     eye = np.eye(a.shape[0])
@@ -37,7 +39,7 @@ def test_realised_controllers_have_the_designed_responses():
         manipulator.loop("joint1").reference("paper_qft").design("joint1"),
         manipulator.loop("joint1").reference("paper_hinf").design("joint2"),
     ]
-    controllers = simulate.Controllers.from_designs(designs)
+    controllers = Controllers.from_designs(designs)
     w = np.logspace(-2, 3, 40)
     for k, design in enumerate(designs):
         c = design.controller
@@ -55,7 +57,7 @@ def test_linear_simulation_matches_the_exact_step_scores():
     design = loop.reference("paper_qft").design("joint1")
     nominal = dict(loop.plant.nominal)
     plant = simulate.LinearPlant([nominal["K"]], [nominal["T"]])
-    controllers = simulate.Controllers.from_designs([design])
+    controllers = Controllers.from_designs([design])
     case = simulate.Scenario("unit", "step", np.zeros(1), np.ones(1), loop.evaluate.horizon)
     free = np.array([0])
     rows = simulate.scores(simulate.run(plant, controllers, case, free), case, free, plant.u_max)
@@ -80,7 +82,7 @@ def designed(puma):
 
 def test_designed_loops_are_stable_on_the_nonlinear_robot_at_every_configuration(puma, designed):
     problem, designs = designed
-    validation = simulate.validate(
+    validation = robot_validation.validate(
         puma, designs, problem=problem, configurations=3, horizon=10.0, step=0.2
     )
     assert [c.scenario.name for c in validation.cases] == ["step1", "step2", "step3", "trajectory"]
@@ -100,8 +102,8 @@ def test_designed_loops_are_stable_on_the_nonlinear_robot_at_every_configuration
 
 def test_held_joints_do_not_move(puma, designed):
     _, designs = designed
-    case = simulate.scenarios(puma, np.array([0]), configurations=1, horizon=1.0)[0]
-    result = simulate.validate(puma, designs[:1], cases=[case])
+    case = robot_validation.scenarios(puma, np.array([0]), configurations=1, horizon=1.0)[0]
+    result = robot_validation.validate(puma, designs[:1], cases=[case])
     assert [row["joint"] for row in result.cases[0].nonlinear_scores] == [1]
     assert result.cases[0].nonlinear.q.shape[0] == 1
 
@@ -123,7 +125,7 @@ def _pid(loop: str, num=(1.0, 2.0, 3.0), den=(1.0, 0.0)) -> Design:
 )
 def test_bad_designs_are_refused(puma, designs, message):
     with pytest.raises(SpecError, match=message):
-        simulate.validate(puma, designs, configurations=1, horizon=0.1)
+        robot_validation.validate(puma, designs, configurations=1, horizon=0.1)
 
 
 def test_bench_records_give_one_row_per_method_and_joint(puma, designed):
@@ -133,13 +135,13 @@ def test_bench_records_give_one_row_per_method_and_joint(puma, designed):
     )
     by_loop = {"joint1": {"qft": designs[0], "hand": hand}, "joint2": {"qft": designs[1]}}
     options = {"configurations": 1, "horizon": 3.0}
-    records = simulate.bench_records(puma, problem, by_loop, **options)
+    records = robot_validation.bench_records(puma, problem, by_loop, **options)
     assert [(r["design"], r["loop"]) for r in records] == [
         ("qft", "joint1"),
         ("qft", "joint2"),
         ("hand", "joint1"),
     ]
-    alone = simulate.validate(puma, [hand], problem=problem, **options)
+    alone = robot_validation.validate(puma, [hand], problem=problem, **options)
     assert records[2]["worst_iae"] == max(c.nonlinear_scores[0]["iae"] for c in alone.cases)
     assert records[2]["linear_worst_iae"] == max(c.linear_scores[0]["iae"] for c in alone.cases)
     assert all(r["cases"] == 2 for r in records)

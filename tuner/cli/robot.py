@@ -48,7 +48,7 @@ def _joint_list(text: str) -> list[int]:
 def simulate(args: argparse.Namespace) -> int:
     """``tuner simulate``: joint designs on the nonlinear robot; exit 1 if a joint did not
     settle."""
-    from tuner.robot import simulate as simulation
+    from tuner.robot import validation as simulation
 
     robot = api.load_robot(args.robot)
     designs = [api.as_design(path) for path in _design_files(args.designs)]

@@ -54,7 +54,7 @@ from tuner.report.figures.robot import robot_case
 from tuner.spec.problem import Loop, Problem
 
 if TYPE_CHECKING:
-    from tuner.robot.simulate import Case
+    from tuner.robot.validation import Case
 
 #: The figure sets of a design (a designer's ``figures``).
 LOOP_SHAPING, MIXED_SENSITIVITY = "loop-shaping", "mixed-sensitivity"
@@ -298,7 +298,7 @@ def _finite_or_nan(value: Any) -> float:
 
 
 def robot_data(case: Case, robot: str = "robot") -> RobotCaseData:
-    """One case of :func:`tuner.robot.simulate.validate`: the moves ``q - q(0)``, the
+    """One case of :func:`tuner.robot.validation.validate`: the moves ``q - q(0)``, the
     prefiltered reference, the errors and voltages of the nonlinear run, and the linear-model
     run's moves and errors (``robot``: the robot's name, for the title)."""
     run, linear = case.nonlinear, case.linear
