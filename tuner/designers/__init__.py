@@ -10,14 +10,23 @@ order ``tuner bench`` runs them). Importing it imports no solver: each designer 
 
 from __future__ import annotations
 
+import importlib
+
 from tuner.designers.base import Designer
-from tuner.designers.hinf import DESIGNER as HINF
-from tuner.designers.hinf_robust import DESIGNER as HINF_ROBUST
-from tuner.designers.qft import DESIGNER as QFT
 from tuner.errors import SpecError
 
-#: The registry: every design method by name, in the order the benchmark runs them.
-DESIGNERS: dict[str, Designer] = {d.name: d for d in (QFT, HINF, HINF_ROBUST)}
+#: Every design method's package (each defines ``DESIGNER``), in the order the benchmark runs
+#: them: adding a method is its package and one line here.
+PACKAGES = {
+    "qft": "tuner.designers.qft",
+    "hinf": "tuner.designers.hinf",
+    "hinf-robust": "tuner.designers.hinf_robust",
+}
+
+#: The registry: every design method by name.
+DESIGNERS: dict[str, Designer] = {
+    name: importlib.import_module(package).DESIGNER for name, package in PACKAGES.items()
+}
 
 
 def designer(name: object, *, key: str = "method") -> Designer:
