@@ -10,7 +10,7 @@ P = K/s, where every closed-loop magnitude is monotone in w and K:
 
     L = K k/s,  S = s/(s + K k),  T = K k/(s + K k),  P S = K/(s + K k),  C S = k s/(s + K k).
 
-While it searches, the designer tightens every bound by ``settings.QFT_MARGIN_DB`` = m dB: it
+While it searches, the designer tightens every bound by ``options.exchange.margin_db`` = m dB: it
 imposes ``|X| <= W rho`` (and ``|F T| >= c/rho`` for a lower bound) with ``rho = 10^(-m/20)``.
 Once a design is certified it solves the exact problem (``rho = 1``) from there, and keeps that
 design if the certificate passes it. So its least k is the exact least k of the bound ``W`` itself
@@ -23,33 +23,41 @@ from __future__ import annotations
 import functools
 import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from tuner import settings
-from tuner.certificate import verify
-from tuner.designers import qft
-from tuner.designers.qft import (
-    _second_order_start,
-    controller_structure,
-    design,
-    prefilter_structure,
+from tuner.certificate import Scope, verify
+from tuner.designers import designer
+from tuner.designers.qft import DESIGNER
+from tuner.designers.qft.design_set import initial_set
+from tuner.designers.qft.designer import resolved
+from tuner.designers.qft.nlp import build
+from tuner.designers.qft.options import IPOPT, QFTOptions
+from tuner.designers.qft.starts import second_order_start, start_points
+from tuner.designers.qft.structures import (
+    Formulation,
+    controller_parametrisation,
+    prefilter_parametrisation,
 )
-from tuner.designs import Design
-from tuner.errors import SpecError
+from tuner.designs import Design, Status
+from tuner.errors import SpecError, UnsupportedProblem
 from tuner.lti.response import freqresp
 from tuner.lti.tf import TF
 from tuner.spec.problem import from_dict, load
-from tuner.spec.specs import ControllerStructure, Objective
+from tuner.spec.specs import ControllerStructure
 
-MANIPULATOR = Path(__file__).resolve().parents[2] / "problems" / "manipulator.toml"
-GAIN = ControllerStructure("gain")
+ROOT = Path(__file__).resolve().parents[2]
+MANIPULATOR = ROOT / "problems" / "manipulator.toml"
+QFT = designer("qft")
+DEFAULTS = QFTOptions()
 PID = ControllerStructure("pid")
 #: The factor every bound is tightened by (module docstring).
-RHO = 10 ** (-settings.QFT_MARGIN_DB / 20)
+RHO = 10 ** (-DEFAULTS.exchange.margin_db / 20)
 #: Kd of the paper's PID controllers, Table I (eq. 17): Links 1, 2, 3.
 TABLE_I_KD = {"joint1": 5.0, "joint2": 5.0, "joint3": 1.76}
 
@@ -67,24 +75,23 @@ def _integrator(qft: dict | None, K=1.0):
     return _loop("K/s", {"K": K}, qft)
 
 
-def _gain(record) -> float:
+def _gain(record: Design) -> float:
     """The designed k, after checking that the record is the gain structure C = k."""
-    k = record.info["gains"]["k"]
+    k = record.details["gains"]["k"]
     assert record.controller.num == (k,)
     assert record.controller.den == (1.0,)
-    assert record.info["hf_gain"] == k
+    assert record.details["hf_gain"] == k
     return k
 
 
-def _named(record) -> set[str]:
+def _named(record: Design) -> set[str]:
     """The specs a record's diagnosis names, after checking each entry's form."""
-    entries = record.info["diagnosis"]
-    assert entries
-    for entry in entries:
+    assert record.diagnosis
+    for entry in record.diagnosis:
         assert entry["margin_db"] < 0
         assert 0 < entry["frequency"] < math.inf
         assert entry["parameters"]
-    return {entry["spec"] for entry in entries}
+    return {entry["spec"] for entry in record.diagnosis}
 
 
 # --- known answers, one per spec kind -----------------------------------------------------------
@@ -100,8 +107,8 @@ def _k_sensitivity(bound: float, w_b: float) -> float:
 def test_sensitivity_least_gain(descend):
     W, w_b = 0.5, 2.0
     loop = _integrator({"sensitivity": {"bound": W, "up_to": w_b}})
-    record = design(loop, controller=GAIN, descend=descend)
-    assert record.status == "certified"
+    record = QFT.run(loop, {"controller": "gain", "descend": descend})
+    assert record.status is Status.CERTIFIED
     k = _gain(record)
     # The binding point is w_b, which is a design frequency (band edges are), so the least k is
     # exact: for W itself, or without the exact solve for the tightened bound W rho, whose k is
@@ -112,8 +119,10 @@ def test_sensitivity_least_gain(descend):
 @pytest.mark.parametrize("descend", [True, False])
 def test_input_disturbance_least_gain(descend):
     W = 0.25
-    record = design(_integrator({"input_disturbance": W}), controller=GAIN, descend=descend)
-    assert record.status == "certified"
+    record = QFT.run(
+        _integrator({"input_disturbance": W}), {"controller": "gain", "descend": descend}
+    )
+    assert record.status is Status.CERTIFIED
     k = _gain(record)
     # |P S| = 1/sqrt(w^2 + k^2) is largest as w -> 0: |P S| <= W for all w iff k >= 1/W. The
     # designer imposes W rho down to its lowest design frequency w0 (two decades below the plant's
@@ -135,15 +144,15 @@ def test_control_effort_caps_the_gain(cap):
     # 3.492), W = 3.45 is not.
     W, w_b = 0.5, 2.0
     loop = _integrator({"sensitivity": {"bound": W, "up_to": w_b}, "control_effort": cap})
-    record = design(loop, controller=GAIN)
+    record = QFT.run(loop, {"controller": "gain"})
     if cap >= _k_sensitivity(W, w_b):
-        assert record.status == "certified"
+        assert record.status is Status.CERTIFIED
         k = _gain(record)
         assert k == pytest.approx(_k_sensitivity(W, w_b), rel=1e-6)
         assert k <= cap
     else:
-        assert record.status == "infeasible"
-        assert not record.info["certificate"]["passed"]
+        assert record.status is Status.INFEASIBLE
+        assert not record.certificate["passed"]
         # Every k fails one of the two (k < k0 or k > W), and nothing else is asked.
         assert _named(record) <= {"sensitivity", "control_effort"}
 
@@ -160,14 +169,14 @@ STABILITY_AND_DISTURBANCE = {"stability": {"bound": 0.8, "from": 10.0}, "input_d
 
 def test_stability_and_disturbance_feasible_interval():
     loop = _integrator(STABILITY_AND_DISTURBANCE)
-    least = design(loop, controller=GAIN)
-    assert least.status == "certified"
+    least = QFT.run(loop, {"controller": "gain"})
+    assert least.status is Status.CERTIFIED
     # The least k is the disturbance bound 1/0.1 (see the input-disturbance case).
     assert _gain(least) == pytest.approx(1 / 0.1, rel=1e-6)
     # A lower limit on k moves the least k up to it, while it is below the tightened upper end of
     # the interval (13.249) ...
-    pushed = design(loop, controller=GAIN, limits={"k": (13.2, 1e3)})
-    assert pushed.status == "certified"
+    pushed = QFT.run(loop, {"controller": "gain", "limits": {"k": [13.2, 1e3]}})
+    assert pushed.status is Status.CERTIFIED
     assert _gain(pushed) == pytest.approx(13.2, rel=1e-6)
     assert _gain(pushed) < _k_stability_max(0.8 * RHO, 10.0)
 
@@ -177,14 +186,13 @@ def test_stability_beyond_the_interval_is_infeasible():
     # |T| = k/sqrt(100 + k^2) is largest, by 20 log10(0.8 sqrt(100 + k^2)/k) dB.
     limit = 13.5
     assert limit > _k_stability_max(0.8, 10.0)
-    record = design(
-        _integrator(STABILITY_AND_DISTURBANCE), controller=GAIN, limits={"k": (limit, 1e3)}
-    )
-    assert record.status == "infeasible"
+    loop = _integrator(STABILITY_AND_DISTURBANCE)
+    record = QFT.run(loop, {"controller": "gain", "limits": {"k": [limit, 1e3]}})
+    assert record.status is Status.INFEASIBLE
     k = _gain(record)
     assert k >= limit * (1 - 1e-6)
     assert _named(record) == {"stability"}
-    (entry,) = record.info["diagnosis"]
+    (entry,) = record.diagnosis
     assert entry["frequency"] == pytest.approx(10.0, rel=1e-6)
     assert entry["margin_db"] == pytest.approx(
         20 * math.log10(0.8 * math.hypot(10.0, k) / k), abs=1e-6
@@ -205,8 +213,8 @@ def _k_tracking(lower: float, w_b: float) -> float:
 def test_tracking_least_gain(prefilter):
     c, w_b = 0.9, 2.0
     loop = _integrator({"tracking": {"lower": str(c), "upper": "1", "up_to": w_b}}, K=[1.0, 2.0])
-    record = design(loop, controller=GAIN, prefilter=prefilter)
-    assert record.status == "certified"
+    record = QFT.run(loop, {"controller": "gain", "prefilter": prefilter})
+    assert record.status is Status.CERTIFIED
     k = _gain(record)
     # The least k, with a prefilter (as a -> inf) or without (F = 1, the limit).
     assert k == pytest.approx(_k_tracking(c, w_b), rel=1e-6)
@@ -224,9 +232,88 @@ def test_tracking_lower_bound_reaching_0_db():
     # room T_L leaves below 0 dB, |F T|^2 >= |T_L|, i.e. 1/k^2 + 1/a^2 <= 1/8: k >= 2 sqrt(2);
     # the exact solve then takes k to 2 (with a large).
     loop = _integrator({"tracking": {"lower": "1/(1 + s/2)", "upper": "1", "up_to": 2.0}}, [1, 2])
-    record = design(loop, controller=GAIN, prefilter="first-order")
-    assert record.status == "certified"
+    record = QFT.run(loop, {"controller": "gain", "prefilter": "first-order"})
+    assert record.status is Status.CERTIFIED
     assert _gain(record) == pytest.approx(2.0, rel=1e-4)
+
+
+# --- the record ---------------------------------------------------------------------------------
+
+
+def test_record_holds_the_resolved_options_and_the_documented_details():
+    # No prefilter given, and a tracking spec: the first structure tried (first order) certifies,
+    # and is the one recorded. The recorded options are complete: designing from them again
+    # gives the same design.
+    loop = _integrator({"tracking": {"lower": "0.9", "upper": "1", "up_to": 2.0}}, K=[1.0, 2.0])
+    record = QFT.run(loop, {"controller": "gain"})
+    assert record.status is Status.CERTIFIED
+    assert record.method == "qft" and record.loop == "loop"
+    assert record.options["controller"] == {"structure": "gain"}
+    assert record.options["prefilter"] == "first-order"
+    assert record.options["objective"] == {"hf-gain": 1.0}
+    assert QFTOptions.from_dict(record.options) == resolved(
+        loop, QFTOptions.from_dict(record.options)
+    )
+    documented = {detail.name for detail in QFT.details}
+    assert set(record.details) == documented - {"attempts"}  # one structure tried
+    assert record.details["structure"] == "gain"
+    assert record.details["prefilter_structure"] == "first-order"
+    assert record.details["objective"] == "hf-gain"
+    assert record.details["iterations"] == len(record.details["history"])
+    assert record.certificate["scope"] == "qft"
+    again = QFT.run(loop, record.options)
+    assert (again.controller, again.prefilter) == (record.controller, record.prefilter)
+    json.dumps(record.to_dict(), allow_nan=False)
+
+
+def test_loop_defaults_are_resolved_into_the_options():
+    # The loop's [qft] table sets the controller, the prefilter and the frequencies; options
+    # given win over them.
+    qft = {
+        "tracking": {"lower": "0.9", "upper": "1", "up_to": 2.0},
+        "controller": "gain",
+        "prefilter": "none",
+        "frequencies": [0.5, 1.0, 2.0],
+    }
+    loop = _integrator(qft, K=[1.0, 2.0])
+    options = resolved(loop, QFTOptions())
+    assert options.controller == ControllerStructure("gain")
+    assert options.prefilter == "none"
+    assert options.frequencies == (0.5, 1.0, 2.0)
+    assert resolved(loop, QFTOptions(prefilter="first-order")).prefilter == "first-order"
+    record = QFT.run(loop, {})
+    assert record.prefilter is None
+    assert record.options["frequencies"] == [0.5, 1.0, 2.0]
+
+
+def test_options_round_trip_through_json():
+    options = QFTOptions.from_dict(
+        {
+            "controller": {"structure": "lead-lag", "zeros": 2, "poles": 2, "integrator": True},
+            "prefilter": "second-order",
+            "objective": "hf-gain=1,crossover=0.25",
+            "frequencies": [0.1, 1.0, 10.0],
+            "limits": {"k": [0.5, 2.0]},
+            "template": [{"K": 1.0}, {"K": 2.0}],
+            "starts": 3,
+            "exchange": {"margin_db": 0.05, "cluster": [0.95, 1.0, 1.05]},
+            "search": {"value_range": [1e-5, 1e5], "sqp": {"max_iter": 10}},
+        }
+    )
+    assert options.exchange.cluster == (0.95, 1.0, 1.05)
+    assert options.template == ({"K": 1.0}, {"K": 2.0})
+    text = json.dumps(options.to_dict(), allow_nan=False)
+    assert QFTOptions.from_dict(json.loads(text)) == options
+    assert QFTOptions.from_dict(json.loads(json.dumps(DEFAULTS.to_dict()))) == DEFAULTS
+
+
+def test_registry_imports_without_casadi():
+    # casadi is imported only when the QFT designer designs.
+    code = (
+        "import sys, tuner.designers, tuner.designers.qft.options; "
+        "sys.exit('casadi' in sys.modules)"
+    )
+    assert subprocess.run([sys.executable, "-c", code], cwd=ROOT).returncode == 0
 
 
 # --- the paper's joints -------------------------------------------------------------------------
@@ -235,14 +322,15 @@ def test_tracking_lower_bound_reaching_0_db():
 @functools.cache
 def _paper_design(joint: str):
     loop = load(MANIPULATOR).loop(joint)
-    return loop, design(loop, controller=PID, prefilter="first-order")
+    return loop, QFT.run(loop, {"controller": "pid", "prefilter": "first-order"})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("joint", sorted(TABLE_I_KD))
 def test_paper_joint_pid_is_certified(joint):
     loop, record = _paper_design(joint)
-    assert record.status == "certified"
-    gains = record.info["gains"]
+    assert record.status is Status.CERTIFIED
+    gains = record.details["gains"]
     # C = kp + ki/s + kd s = (kd s^2 + kp s + ki)/s; the hf gain of an ideal PID is kd. With
     # ki = 0 (zero is allowed) the root s = 0 of numerator and denominator cancels: kd s + kp.
     if gains["ki"] > 0:
@@ -251,20 +339,22 @@ def test_paper_joint_pid_is_certified(joint):
     else:
         assert record.controller.num == pytest.approx((gains["kd"], gains["kp"]))
         assert record.controller.den == (1.0,)
-    assert record.info["hf_gain"] == pytest.approx(gains["kd"])
+    assert record.details["hf_gain"] == pytest.approx(gains["kd"])
     assert gains["kd"] <= TABLE_I_KD[joint] / 2
-    # The status is the certificate's, which is verify's on the same (default) settings ...
-    assert record.info["certificate"] == verify(loop, record).to_dict()
-    assert record.info["certificate"]["passed"]
+    # The status is the certificate's, which is verify's in the QFT scope on the default
+    # settings ...
+    assert record.certificate == verify(loop, record, scope=Scope.QFT).to_dict()
+    assert record.certificate["passed"]
     # ... and fresh plants and a new seed do not overturn it.
-    assert verify(loop, record, random_samples=1500, seed=12345).passed
+    assert verify(loop, record, random_samples=1500, seed=12345, scope=Scope.QFT).passed
     json.dumps(record.to_dict(), allow_nan=False)
 
 
+@pytest.mark.slow
 def test_paper_design_is_deterministic():
     loop, first = _paper_design("joint3")
-    again = design(loop, controller=PID, prefilter="first-order")
-    assert again.info["gains"] == first.info["gains"]
+    again = DESIGNER.design(loop, QFTOptions(controller=PID, prefilter="first-order"))
+    assert again.details["gains"] == first.details["gains"]
     assert (again.controller, again.prefilter) == (first.controller, first.prefilter)
 
 
@@ -274,23 +364,24 @@ def test_paper_design_is_deterministic():
 def _structure_design(structure, prefilter="first-order", limits=None):
     """Joint 3, cheaply: two starts, templates from the corners (the exchange adds the rest)."""
     loop = load(MANIPULATOR).loop("joint3")
-    record = design(
-        loop,
-        controller=structure,
-        prefilter=prefilter,
-        limits=limits,
-        starts=2,
-        template=loop.plant.corners(),
-    )
-    assert record.status == "certified"
+    corners = loop.plant.corners()
+    options = {
+        "controller": structure,
+        "prefilter": prefilter,
+        "limits": limits or {},
+        "starts": 2,
+        "template": [corners.point(i) for i in range(len(corners))],
+    }
+    record = QFT.run(loop, options)
+    assert record.status is Status.CERTIFIED
     controller = record.controller
-    assert record.info["hf_gain"] == pytest.approx(controller.num[0] / controller.den[0])
-    return record, record.info["gains"]
+    assert record.details["hf_gain"] == pytest.approx(controller.num[0] / controller.den[0])
+    return record, record.details["gains"]
 
 
 @pytest.mark.parametrize("fixed", [None, 50.0])
 def test_pid_filter(fixed):
-    record, g = _structure_design(ControllerStructure("pid-filter", filter=fixed))
+    record, g = _structure_design({"structure": "pid-filter", "filter": fixed})
     # kp + ki/s + kd N s/(s + N) = ((kp + kd N) s^2 + (kp N + ki) s + ki N)/(s^2 + N s); with
     # ki = 0 the root s = 0 cancels: ((kp + kd N) s + kp N)/(s + N).
     n = g["N"]
@@ -302,6 +393,7 @@ def test_pid_filter(fixed):
     assert record.controller.den == pytest.approx(den, rel=1e-12)  # proper
     if fixed is not None:
         assert n == fixed
+        assert record.details["structure"] == "pid-filter(N = 50)"
 
 
 @pytest.mark.parametrize(("zeros", "poles", "integrator"), [(1, 2, False), (2, 2, True)])
@@ -318,22 +410,27 @@ def test_lead_lag(zeros, poles, integrator):
     assert record.controller.num == pytest.approx(tuple(num), rel=1e-9)
     assert record.controller.den == pytest.approx(tuple(den), rel=1e-9)
     assert len(record.controller.num) <= len(record.controller.den)  # proper
+    assert record.details["structure"] == structure.describe()
 
 
 def test_weighted_objective_with_crossover():
     # The crossover term adds a variable (log wc) tied by |L0(j wc)| = 1 to the nominal loop: the
     # objective of the chosen design is log kd + 0.5 log wc at the loop's actual crossover.
-    objective = Objective.parse("hf-gain=1,crossover=0.5")
     loop = load(MANIPULATOR).loop("joint3")
-    record = design(loop, controller=PID, prefilter="first-order", objective=objective)
-    assert record.status == "certified"
-    assert record.info["objective"] == "hf-gain=1,crossover=0.5"
+    options = {
+        "controller": "pid",
+        "prefilter": "first-order",
+        "objective": "hf-gain=1,crossover=0.5",
+    }
+    record = QFT.run(loop, options)
+    assert record.status is Status.CERTIFIED
+    assert record.details["objective"] == "hf-gain=1,crossover=0.5"
     nominal = loop.plant.evaluate(loop.plant.nominal_sample())
     w = np.logspace(-3, 3, 200001)
     gain = np.abs(freqresp(nominal, w)[0] * freqresp(record.controller, w)[0])
     wc = w[np.flatnonzero(np.diff(np.sign(gain - 1)))[0]]
-    expected = math.log(record.info["gains"]["kd"]) + 0.5 * math.log(wc)
-    certified = [h["objective"] for h in record.info["history"] if h["certified"]]
+    expected = math.log(record.details["gains"]["kd"]) + 0.5 * math.log(wc)
+    certified = [h["objective"] for h in record.details["history"] if h["certified"]]
     assert min(certified) == pytest.approx(expected, abs=1e-3)
 
 
@@ -343,7 +440,7 @@ def test_second_order_prefilter():
     # F = wn^2/(s^2 + 2 zeta wn s + wn^2): unit DC gain, damping within the designer's range.
     assert record.prefilter.num == pytest.approx((wn**2,), rel=1e-12)
     assert record.prefilter.den == pytest.approx((1.0, 2 * zeta * wn, wn**2), rel=1e-12)
-    low, high = settings.QFT_DAMPING_RANGE
+    low, high = DEFAULTS.search.damping_range
     assert low * (1 - 1e-6) <= zeta <= high * (1 + 1e-6)
 
 
@@ -352,24 +449,26 @@ def test_second_order_start_keeps_the_first_order_pole():
     # -alpha and -alpha (zeta + sqrt(zeta^2 - 1))^2 (their product is wn^2, their sum 2 zeta wn).
     alpha, gains = 3.0, {"kp": 2.0, "ki": 0.0, "kd": 0.5}
     controller, prefilter = TF((0.5, 2.0), (1.0,)), TF((alpha,), (1.0, alpha))
-    first_order = Design(controller, prefilter, info={"gains": {**gains, "alpha": alpha}})
-    x = _second_order_start(first_order, controller_structure(PID))
-    controller, prefilter = x[:3], x[3:]
-    assert controller_structure(PID).values(controller) == pytest.approx([2.0, 0.0, 0.5])
-    wn, zeta = prefilter_structure("second-order").values(prefilter)
-    assert zeta == pytest.approx(settings.QFT_DAMPING_RANGE[1], rel=1e-12)
+    first_order = Design(controller, prefilter, details={"gains": {**gains, "alpha": alpha}})
+    search = DEFAULTS.search
+    model = controller_parametrisation(PID, search.value_range)
+    x = second_order_start(first_order, model, search)
+    assert model.values(x[:3]) == pytest.approx([2.0, 0.0, 0.5])
+    wn, zeta = prefilter_parametrisation("second-order", search).values(x[3:])
+    assert zeta == pytest.approx(search.damping_range[1], rel=1e-12)
     poles = sorted(np.roots([1.0, 2 * zeta * wn, wn**2]).real, reverse=True)
     assert poles[0] == pytest.approx(-alpha, rel=1e-9)
     assert poles[1] == pytest.approx(-alpha * (zeta + math.sqrt(zeta**2 - 1)) ** 2, rel=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("limit", [(0.01, 0.1), (0.5, 100.0)])
 def test_limits_bound_the_gain(limit):
     # Both limits exclude joint 3's unlimited design (kd at its floor, 1e-6); IPOPT may relax a
     # bound by 1e-8 of the log-variable.
     low, high = limit
-    assert not low <= _paper_design("joint3")[1].info["gains"]["kd"] <= high
-    _, g = _structure_design(PID, limits={"kd": limit})
+    assert not low <= _paper_design("joint3")[1].details["gains"]["kd"] <= high
+    _, g = _structure_design(PID, limits={"kd": list(limit)})
     assert low * (1 - 1e-6) <= g["kd"] <= high * (1 + 1e-6)
 
 
@@ -395,33 +494,45 @@ SENSITIVITY = {"sensitivity": {"bound": 0.5, "up_to": 2.0}}
 
 
 @pytest.mark.parametrize(
-    ("qft", "options"),
+    ("options", "key"),
     [
-        (SENSITIVITY, {"prefilter": "third-order"}),
-        (SENSITIVITY, {"prefilter": "first-order"}),  # no tracking spec
-        (SENSITIVITY, {"limits": {"kx": (1.0, 2.0)}}),
-        (SENSITIVITY, {"controller": PID, "limits": {"kd": (2.0, 1.0)}}),
-        (SENSITIVITY, {"controller": PID, "limits": {"kd": (1.0, 1.0)}}),
-        (SENSITIVITY, {"controller": PID, "limits": {"kd": (0.0, 1.0)}}),
-        (SENSITIVITY, {"starts": 0}),
-        (SENSITIVITY, {"rounds": 0}),
-        (SENSITIVITY, {"frequencies": [1.0, -1.0]}),
-        (None, {}),  # no [qft] specs
+        ({"startz": 1}, "options.startz"),
+        ({"prefilter": "third-order"}, "options.prefilter"),
+        ({"prefilter": "first-order"}, "options.prefilter"),  # no tracking spec
+        ({"controller": "order-2"}, "options.controller"),  # not a QFT structure
+        ({"limits": {"kx": [1.0, 2.0]}}, "options.limits"),  # no such gain of a PID
+        ({"limits": {"kd": [2.0, 1.0]}}, "options.limits"),
+        ({"limits": {"kd": [1.0, 1.0]}}, "options.limits"),
+        ({"limits": {"kd": [0.0, 1.0]}}, "options.limits"),
+        ({"starts": 0}, "options.starts"),
+        ({"rounds": 0}, "options.rounds"),
+        ({"frequencies": [1.0, -1.0]}, "options.frequencies"),
+        ({"template": [{"Q": 1.0}]}, "options.template"),  # no such parameter
+        ({"exchange": {"margin_db": -1.0}}, "options.exchange.margin_db"),
+        ({"search": {"value_range": [1.0, 0.5]}}, "options.search.value_range"),
     ],
 )
-def test_bad_options(qft, options):
-    with pytest.raises(SpecError):
-        design(_integrator(qft), **options)
+def test_bad_options_are_located(options, key):
+    with pytest.raises(SpecError) as caught:
+        QFT.run(_integrator(SENSITIVITY), options)
+    assert caught.value.key == key
+
+
+def test_loop_without_qft_specs_is_unsupported():
+    with pytest.raises(UnsupportedProblem):
+        QFT.run(_integrator(None), {})
 
 
 # --- infeasible specs ---------------------------------------------------------------------------
 
 
-def test_infeasible_specs_are_diagnosed():
+@pytest.mark.slow
+def test_infeasible_specs_are_diagnosed_after_every_prefilter():
     # Joint 1's plant with |C S| <= 10 and a tracking band demanding 50 rad/s. Any design meeting
     # |C S| <= 10 has |T| = |P| |C S| <= 10 |P|, and at w = 50 for K = 0.825, T = 0.4,
     # |P| = 0.825/(50 sqrt(1 + 20^2)) = 8.2e-4: |F T| <= 0.0082 (|F| <= 1), far below
-    # |T_L(j50)| = 0.9*2500/5000 = 0.45. So every design fails tracking_lower or control_effort.
+    # |T_L(j50)| = 0.9*2500/5000 = 0.45. So every design fails tracking_lower or control_effort,
+    # with either prefilter structure.
     loop = _loop(
         "K/(s*(T*s + 1))",
         {"K": [0.825, 0.975], "T": [0.05, 0.4]},
@@ -431,30 +542,43 @@ def test_infeasible_specs_are_diagnosed():
             "tracking": {"lower": "0.9*2500/(s+50)^2", "upper": "1.1", "up_to": 50},
         },
     )
-    # Two starts (the default is six): each start of an infeasible NLP runs IPOPT to its limits.
-    record = design(loop, prefilter="first-order", starts=2)
-    assert record.status == "infeasible"
+    # One start and few IPOPT iterations: each start of an infeasible NLP runs IPOPT to its
+    # limits, and an iteration limit (unlike the default time limit) gives the same run each time.
+    ipopt = {**IPOPT, "ipopt.max_iter": 30}
+    options = {"starts": 1, "rounds": 1, "search": {"ipopt": ipopt, "ipopt_starts": 1}}
+    record = QFT.run(loop, options)
+    assert record.status is Status.INFEASIBLE
     named = _named(record)
     assert named <= {"stability", "control_effort", "tracking_lower", "tracking_upper"}
     assert named & {"tracking_lower", "control_effort"}
-    for entry in record.info["diagnosis"]:
+    for entry in record.diagnosis:
         assert 0.825 <= entry["parameters"]["K"] <= 0.975
         assert 0.05 <= entry["parameters"]["T"] <= 0.4
+    # No prefilter given: first order, then second order, then second order again from the
+    # first-order design; the record is the last one's, and its total time is all three's.
+    attempts = record.details["attempts"]
+    assert [(a["prefilter"], a.get("seeded_from")) for a in attempts] == [
+        ("first-order", None),
+        ("second-order", None),
+        ("second-order", "first-order"),
+    ]
+    assert all(a["status"] == "infeasible" for a in attempts)
+    assert record.options["prefilter"] == "second-order"
+    assert record.timings["total"] == pytest.approx(sum(a["seconds"] for a in attempts))
     json.dumps(record.to_dict(), allow_nan=False)
 
 
 def test_sqp_derivatives_match_casadis_own():
     # The SQP's Jacobian and Lagrangian Hessian are assembled by hand from one template point's
-    # derivatives (qft._derivatives): they must equal casadi's derivatives of the whole NLP.
+    # derivatives (tuner.designers.qft.derivatives): they must equal casadi's derivatives of the
+    # whole NLP.
     loop = load(MANIPULATOR).loop("joint1")
-    model, prefilter = controller_structure(PID), prefilter_structure("first-order")
-    design_set = qft._initial_set(loop, None, None)
-    problem = qft._build(loop, design_set, model, prefilter, Objective(), {})
+    options = resolved(loop, QFTOptions(controller=PID, prefilter="first-order", seed=1))
+    formulation = Formulation.of(loop, options)
+    problem = build(formulation, initial_set(loop, options))
     reference = ca.nlpsol("reference", "sqpmethod", problem.nlp, {"print_header": False})
     rng = np.random.default_rng(5)
-    guess = qft._initial_guess(loop, model, prefilter, PID)
-    linear = np.concatenate([model.linear, prefilter.linear])
-    for x in qft._initial_points(guess, linear, 4, 1):
+    for x in start_points(formulation, 4):
         lam = rng.standard_normal(problem.nlp["g"].numel())
         ours = [np.array(v) for v in problem.derivatives["jac_fg"](x, [])]
         theirs = [np.array(v) for v in reference.get_function("nlp_jac_fg")(x, [])]

@@ -7,9 +7,21 @@ coefficients), minimises the objective (least high-frequency gain by default, th
 a fixed structure) by casadi (SQP with qpOASES, IPOPT where that fails), and grows the design set
 from the independent certificate's violations until it passes (``docs/methods.md``).
 
-This module holds the designer's contract only (imported by the registry without casadi):
-- :mod:`~tuner.designers.qft.options`: its options;
-- :mod:`~tuner.designers.qft.search`: the formulation, the solves and the exchange.
+This module holds the designer's contract only (imported by the registry without casadi);
+the design itself is in modules of one job each:
+
+- :mod:`~tuner.designers.qft.options`: its options (no casadi either);
+- :mod:`~tuner.designers.qft.designer`: the design of a loop: resolved options, the prefilter
+  structures tried, the record;
+- :mod:`~tuner.designers.qft.search`: the local solves and the solve-certify-exchange rounds;
+- :mod:`~tuner.designers.qft.design_set`: design frequencies, template plants, plants held
+  stable, and their growth from the certificate's violations;
+- :mod:`~tuner.designers.qft.starts`: the loop-shaping guess and the seeded start points;
+- :mod:`~tuner.designers.qft.structures`: controllers and prefilters as casadi functions of the
+  variables;
+- :mod:`~tuner.designers.qft.nlp`: the NLP of a design set (spec rows, Routh–Hurwitz, the
+  objective), with :mod:`~tuner.designers.qft.derivatives`, the SQP's derivatives;
+- :mod:`~tuner.designers.qft.prefilter`: the least-bandwidth prefilter for a fixed controller.
 """
 
 from __future__ import annotations
@@ -67,9 +79,9 @@ class QFT(Designer):
 
     def design(self, loop: Loop, options: QFTOptions) -> Design:
         """Shape a controller (and prefilter) for ``loop``, certified (``docs/methods.md``)."""
-        from tuner.designers.qft import search  # casadi: imported only when designing
+        from tuner.designers.qft import designer  # casadi: imported only when designing
 
-        return search.design(self, loop, options)
+        return designer.design(self, loop, options)
 
     def options_from_flags(self, given: Mapping[str, Any]) -> dict[str, Any]:
         """``--controller`` and its details become a structure table, ``--frequencies`` and

@@ -149,6 +149,11 @@ class SearchOptions(Options):
         require(self.cloud >= 1, "cloud >= 1", "cloud", self.cloud)
 
 
+def _parse_objective(value: object) -> Objective:
+    """An objective from plain data (:meth:`Objective.parse`), or one given as it is."""
+    return value if isinstance(value, Objective) else Objective.parse(value)
+
+
 def _dump_objective(objective: Objective) -> dict[str, float]:
     return dict(objective.weights)
 
@@ -169,7 +174,7 @@ class QFTOptions(Options):
     )  # fmt: skip
     objective: Objective | None = option(
         None, help="what to minimise (default hf-gain): a name, 'hf-gain=1,crossover=0.2' or a "
-        "table name -> weight", parse=Objective.parse, dump=_dump_objective,
+        "table name -> weight", parse=_parse_objective, dump=_dump_objective,
     )  # fmt: skip
     frequencies: tuple[float, ...] | None = option(
         None, help="design frequencies, rad/s (default: the loop's, else chosen from the specs)"

@@ -1,0 +1,181 @@
+"""The QFT design of a loop: resolve the options, try the prefilter structures, make the record.
+
+Every bound is tightened by a design margin (``options.exchange.margin_db``), so that a solution
+on the grid of design frequencies has room for the peaks between them. The QFT optimum lies on
+the bounds themselves, though, so once a design is certified the designer solves the exact
+problem (no margin) from it, with exchange rounds of its own, and keeps that design if the
+certificate passes it. Until then candidates are judged by the lighter certificate; only the
+design returned is judged by the full one, and if it fails there, the exchange goes on.
+
+Without a prefilter structure given, a loop with a tracking spec gets the simplest that
+certifies: first order, then second order; a second-order design that does not certify is tried
+again from the first-order design (its pole taken over by the second-order prefilter).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tuner.designers.base import Designer, Stopwatch
+from tuner.designers.qft.design_set import initial_set
+from tuner.designers.qft.options import QFTOptions
+from tuner.designers.qft.search import Candidate, Search
+from tuner.designers.qft.starts import second_order_start, start_points
+from tuner.designers.qft.structures import Formulation, controller_parametrisation, gains
+from tuner.designs import Design, Status
+from tuner.errors import SpecError
+from tuner.spec.problem import Loop
+from tuner.spec.specs import ControllerStructure, Objective
+
+
+def design(designer: Designer, loop: Loop, options: QFTOptions) -> Design:
+    """The QFT design of ``loop`` (which :meth:`~tuner.designers.base.Designer.check`
+    accepted) with ``options``: certified, or infeasible with the best design found and its
+    diagnosis.
+
+    Raises
+    ------
+    SpecError
+        For options the loop cannot take (``options.prefilter`` without a tracking spec, a
+        limit in ``options.limits`` on a gain the structure does not have).
+    """
+    options = resolved(loop, options)
+    _check(loop, options)
+    attempts = _Attempts(designer, loop, options)
+    result, first_order = None, None
+    for kind in _prefilter_kinds(loop, options):
+        result = attempts.run(kind)
+        if kind == "first-order":
+            first_order = result
+        if kind == "second-order" and result.status is not Status.CERTIFIED:
+            # The extra prefilter variables can leave every start infeasible: continue from the
+            # first-order design instead, whose pole the second-order prefilter can take over.
+            first_order = first_order or attempts.run("first-order")
+            controller = controller_parametrisation(options.controller, options.search.value_range)
+            start = second_order_start(first_order, controller, options.search)
+            result = attempts.run("second-order", [start])
+        if result.status is Status.CERTIFIED:
+            break
+    return attempts.summarised(result)
+
+
+def resolved(loop: Loop, options: QFTOptions) -> QFTOptions:
+    """``options`` with the controller, objective, design frequencies and prefilter the loop's
+    ``[qft]`` table sets where they are not given, and the defaults (``pid``, ``hf-gain``)
+    where neither does. Frequencies and prefilter stay None (chosen by the designer) there."""
+    defaults = loop.qft.options
+    return options.replace(
+        controller=options.controller or defaults.controller or ControllerStructure("pid"),
+        objective=options.objective or defaults.objective or Objective(),
+        frequencies=options.frequencies or defaults.frequencies,
+        prefilter=options.prefilter or defaults.prefilter,
+    )
+
+
+def _check(loop: Loop, options: QFTOptions) -> None:
+    """SpecError for options the loop cannot take."""
+    if options.prefilter not in (None, "none") and loop.qft.tracking is None:
+        raise SpecError(
+            f"a prefilter needs a tracking spec, and loop {loop.name!r} has none",
+            key="options.prefilter", got=options.prefilter,
+        )  # fmt: skip
+    names = controller_parametrisation(options.controller, options.search.value_range).names
+    for name in options.limits:
+        if name not in names:
+            raise SpecError(
+                "unknown gain in limits", key="options.limits",
+                expected=f"one of {list(names)}", got=name,
+            )  # fmt: skip
+
+
+def _prefilter_kinds(loop: Loop, options: QFTOptions) -> list[str]:
+    """The prefilter structures to try, in order: the one given; else first then second order
+    with a tracking spec, and none without."""
+    if options.prefilter is not None:
+        return [options.prefilter]
+    return ["first-order", "second-order"] if loop.qft.tracking is not None else ["none"]
+
+
+@dataclass
+class _Attempts:
+    """The designs tried, one per prefilter structure (and start), logged for the record."""
+
+    designer: Designer
+    loop: Loop
+    options: QFTOptions
+    log: list[dict[str, Any]] = field(default_factory=list)
+
+    def run(self, kind: str, warm: Sequence[np.ndarray] = ()) -> Design:
+        """The design with prefilter structure ``kind``, also from the ``warm`` starts (then
+        logged as seeded from the first-order design)."""
+        result = design_with(self.designer, self.loop, self.options.replace(prefilter=kind), warm)
+        entry: dict[str, Any] = {"prefilter": kind, "status": result.status}
+        if len(warm):
+            entry["seeded_from"] = "first-order"
+        self.log.append({**entry, "seconds": result.timings["total"]})
+        return result
+
+    def summarised(self, result: Design) -> Design:
+        """``result``, with the attempts in its details when there was more than one. The
+        record's timings cover its own run; the attempts before it count in the total."""
+        if len(self.log) <= 1:
+            return result
+        timings = {**result.timings, "total": sum(a["seconds"] for a in self.log)}
+        details = {**result.details, "attempts": self.log}
+        return dataclasses.replace(result, timings=timings, details=details)
+
+
+def design_with(
+    designer: Designer, loop: Loop, options: QFTOptions, warm: Sequence[np.ndarray] = ()
+) -> Design:
+    """The design of ``loop`` with resolved ``options`` (its prefilter structure set), the
+    seeded cloud's screened points and ``warm`` starting the first round."""
+    watch = Stopwatch()
+    formulation = Formulation.of(loop, options)
+    cloud = start_points(formulation, options.search.cloud)
+    design_set = initial_set(loop, options)
+    search = Search(
+        formulation, design_set, cloud, designer.certify, watch, provisional=options.descend
+    )
+    margin = options.exchange.margin_db
+    best = search.rounds(options.rounds, list(warm), margin, screen=True)
+    if options.descend and best.certificate.passed:
+        # The QFT optimum lies on the exact bounds: solve without the margin from the design
+        # found, unless that sits at the objective's floor already (e.g. Kd at its lower bound).
+        ordered = [best]
+        if best.objective > search.objective_floor() + options.search.floor_tol:
+            exact = search.rounds(options.exchange.exact_rounds, [best.x], 0.0, screen=False)
+            if exact.certificate.passed and exact.objective < best.objective:
+                ordered.insert(0, exact)
+        best = search.confirmed(ordered, options.rounds, margin)
+    return _record(designer, search, best, watch)
+
+
+def _record(designer: Designer, search: Search, best: Candidate, watch: Stopwatch) -> Design:
+    """The record of the best candidate of a search, judged by the full certificate."""
+    formulation = search.formulation
+    loop, options = formulation.loop, formulation.options
+    certificate = best.certificate
+    if not certificate.passed:  # it may be the lighter certificate's refusal: say it in full
+        with watch.stage("certificate"):
+            certificate = designer.certify(loop, Design(best.controller, best.prefilter))
+    details = {
+        "structure": options.controller.describe(),
+        "prefilter_structure": options.prefilter,
+        "objective": options.objective.describe(),
+        "gains": gains(formulation, best.x, best.prefilter),
+        "hf_gain": best.controller.high_frequency_gain,
+        "design_frequencies": search.design_set.frequencies.tolist(),
+        "template_samples": len(search.design_set.samples),
+        "iterations": len(search.history),
+        "history": search.history,
+    }
+    return designer.record(
+        loop, best.controller, options, prefilter=best.prefilter, certificate=certificate,
+        details=details, watch=watch,
+    )  # fmt: skip
