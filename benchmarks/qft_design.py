@@ -4,8 +4,9 @@ For each joint of the seed paper's manipulator (``problems/manipulator.toml``), 
 with a first-order prefilter is designed for the least high-frequency gain (for a PID, Kd) three
 ways, and every result is judged by the same independent certificate (``tuner.verify.verify``):
 
-1. **tuner**: ``tuner.designers.qft.design`` with its defaults (template of nominal, corners and
-   edges; automatic design frequencies; certificate-driven exchange). Best wall time of
+1. **tuner**: the registry's QFT designer (``tuner.designers.designer("qft").run``) with its
+   default options (template of nominal, corners and edges; automatic design frequencies;
+   certificate-driven exchange). Best wall time of
    ``--repeat`` runs, with the designer's own split (build, solve, prefilter, certificate).
 2. **direct**: the same designer call with the template set to *all* the certificate's plant
    samples (``loop.plant.dense(VERIFY_RANDOM_SAMPLES, VERIFY_SEED)``), a dense design grid
@@ -54,22 +55,26 @@ from scipy.optimize import differential_evolution  # noqa: E402
 import tuner  # noqa: E402
 from tuner import files, settings  # noqa: E402
 from tuner.certificate import Certificate, verify  # noqa: E402
-from tuner.designers import qft  # noqa: E402
+from tuner.designers import designer  # noqa: E402
+from tuner.designers.qft.design_set import design_frequencies  # noqa: E402
+from tuner.designers.qft.options import QFTOptions  # noqa: E402
 from tuner.designs import Design  # noqa: E402
 from tuner.files import json_safe  # noqa: E402
 from tuner.lti.tf import TF  # noqa: E402
 from tuner.spec import problem as problem_mod  # noqa: E402
 from tuner.spec.problem import Loop  # noqa: E402
-from tuner.spec.specs import ControllerStructure  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEM = "problems/manipulator.toml"
 JOINTS = ("joint1", "joint2", "joint3")
 COMMAND = "python benchmarks/qft_design.py --out results/benchmarks"
+#: The QFT designer, and its default options (what the benchmark measures).
+QFT = designer("qft")
+DEFAULTS = QFTOptions()
 #: Seed of the differential-evolution search.
 SEED = 2024
 #: Search box (kp, ki, kd, alpha); the search runs over their natural logarithms. kd has the
-#: designer's lower bound (settings.QFT_VALUE_RANGE); ki may be zero, as in the designer: the
+#: designer's lower bound (DEFAULTS.search.value_range); ki may be zero, as in the designer: the
 #: search axis of log ki extends KI_ZERO_NATS below its lower bound, and there ki = 0.
 NAMES = ("kp", "ki", "kd", "alpha")
 BOUNDS = ((1e-6, 1e3), (1e-6, 1e3), (1e-6, 1e2), (1e-2, 1e3))
@@ -136,17 +141,17 @@ def _margin(spec: dict[str, Any]) -> float:
 
 def design_summary(design: Design) -> dict[str, Any]:
     """What the benchmark reports of a designer's record."""
-    info = design.info
+    details = design.details
     return {
         "status": design.status,
-        "kd": info["hf_gain"],
-        "gains": info["gains"],
-        "certificate": margins_of(info["certificate"]),
-        "timings": info["timings"],
-        "rounds": len(info["history"]),
-        "history": info["history"],
-        "design_frequencies": len(info["design_frequencies"]),
-        "template_samples": info["template_samples"],
+        "kd": details["hf_gain"],
+        "gains": details["gains"],
+        "certificate": margins_of(dict(design.certificate)),
+        "timings": dict(design.timings),
+        "rounds": len(details["history"]),
+        "history": details["history"],
+        "design_frequencies": len(details["design_frequencies"]),
+        "template_samples": details["template_samples"],
     }
 
 
@@ -155,9 +160,7 @@ def run_designer(loop: Loop, **options: Any) -> tuple[float, Design, dict[str, A
     prefilter, hf-gain). The CPU time is what the call costs on a shared machine."""
     with solver_outcomes() as calls:
         start, cpu = time.perf_counter(), time.process_time()
-        design = qft.design(
-            loop, controller=ControllerStructure("pid"), prefilter="first-order", **options
-        )
+        design = QFT.run(loop, {"controller": "pid", "prefilter": "first-order", **options})
         seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
     return seconds, design, summarise_outcomes(calls), cpu
 
@@ -231,7 +234,7 @@ def tuner_design(loop: Loop, repeat: int) -> dict[str, Any]:
 
 def direct_frequencies(loop: Loop, count: int) -> list[float]:
     """``count`` log-spaced points over the designer's default range, plus the band edges in it."""
-    default = qft.design_frequencies(loop)
+    default = design_frequencies(loop, DEFAULTS.grid)
     low, high = min(default), max(default)
     grid = np.logspace(math.log10(low), math.log10(high), count).tolist()
     bands = [m.band for m in loop.qft.magnitudes]
@@ -243,7 +246,8 @@ def direct_frequencies(loop: Loop, count: int) -> list[float]:
 
 def direct_design(loop: Loop, count: int) -> dict[str, Any]:
     """The same designer on every certificate plant and a dense grid, without exchange."""
-    template = loop.plant.dense(settings.VERIFY_RANDOM_SAMPLES, settings.VERIFY_SEED)
+    plants = loop.plant.dense(settings.VERIFY_RANDOM_SAMPLES, settings.VERIFY_SEED)
+    template = [plants.point(i) for i in range(len(plants))]
     grid = direct_frequencies(loop, count)
     seconds, design, solves, _ = run_designer(
         loop, template=template, frequencies=grid, rounds=1, descend=False
@@ -409,7 +413,7 @@ def manifest(args: argparse.Namespace, started: float, load_at_start: list) -> d
         "problem": PROBLEM,
         "seeds": {
             "search": args.seed,
-            "designer_starts": settings.QFT_SEED,
+            "designer_starts": DEFAULTS.seed,
             "certificate": settings.VERIFY_SEED,
         },
         "options": {
@@ -428,10 +432,10 @@ def manifest(args: argparse.Namespace, started: float, load_at_start: list) -> d
             "tol": args.tol,
             "bounds": dict(zip(NAMES, BOUNDS, strict=True)),
             "designer": {
-                "starts": settings.QFT_STARTS,
-                "rounds": settings.QFT_EXCHANGE_ROUNDS,
-                "margin_db": settings.QFT_MARGIN_DB,
-                "ipopt_max_cpu_time": settings.QFT_IPOPT["ipopt.max_cpu_time"],
+                "starts": DEFAULTS.starts,
+                "rounds": DEFAULTS.rounds,
+                "margin_db": DEFAULTS.exchange.margin_db,
+                "ipopt_max_cpu_time": DEFAULTS.search.ipopt["ipopt.max_cpu_time"],
             },
             "spec_tolerance_db": settings.SPEC_TOL_DB,
         },
@@ -584,7 +588,7 @@ def _time_limit_note(row: dict[str, Any]) -> list[str]:
         f"{key} x{entry['solves']} ({entry['iterations'][0]}-{entry['iterations'][1]} iterations)"
         for key, entry in outcomes.items()
     )
-    limit = settings.QFT_IPOPT["ipopt.max_cpu_time"]
+    limit = DEFAULTS.search.ipopt["ipopt.max_cpu_time"]
     warning = (
         f" Some solves stopped at `ipopt.max_cpu_time` = {limit:g} s: the direct result can "
         "change with machine speed and load."

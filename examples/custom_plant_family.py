@@ -16,6 +16,7 @@ import numpy as np
 
 import tuner
 from tuner import api
+from tuner.designers import designer
 
 # Motor constants (a small brushed DC motor; armature R, L, torque constant, viscous friction).
 R, L, KT, B = 2.0, 0.01, 0.05, 1e-4
@@ -46,8 +47,8 @@ def main(argv: list[str] | None = None) -> dict:
         },
         evaluate={"horizon": 5, "samples": 20},
     )
-    design = tuner.design(loop, "qft", controller="pid", prefilter="first-order",
-                          starts=args.starts, descend=False)  # fmt: skip
+    options = {"controller": "pid", "prefilter": "first-order", "starts": args.starts}
+    design = designer("qft").run(loop, {**options, "descend": False})
     certificate = api.verify(loop, design)
     print(f"{design.status}; certificate passed: {certificate.passed}")
     for spec in certificate.specs:

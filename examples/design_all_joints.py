@@ -12,14 +12,15 @@ import argparse
 from pathlib import Path
 
 import tuner
-from tuner import settings
+from tuner.designers import designer
+from tuner.designers.qft.options import QFTOptions
 
 PROBLEM = Path(__file__).resolve().parent.parent / "problems" / "manipulator.toml"
 
 
 def main(argv: list[str] | None = None) -> str:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--starts", type=int, default=settings.QFT_STARTS)
+    parser.add_argument("--starts", type=int, default=QFTOptions().starts)
     parser.add_argument("--no-descend", action="store_true", help="stop at the first certified")
     parser.add_argument("--samples", type=int, help="random plants scored (default: the loop's)")
     args = parser.parse_args(argv)
@@ -27,15 +28,9 @@ def main(argv: list[str] | None = None) -> str:
     problem = tuner.load(PROBLEM)
     records = []
     for loop in problem.loops.values():
-        design = tuner.design(
-            loop,
-            "qft",
-            controller="pid",
-            prefilter="first-order",
-            starts=args.starts,
-            descend=not args.no_descend,
-        )
-        print(f"{loop.name}: {design.status}, gains {design.info.get('gains')}")
+        options = {"controller": "pid", "prefilter": "first-order", "starts": args.starts}
+        design = designer("qft").run(loop, {**options, "descend": not args.no_descend})
+        print(f"{loop.name}: {design.status}, gains {design.details.get('gains')}")
         records.append(tuner.record(loop, design, "tuner", samples=args.samples))
         paper = loop.reference("paper_qft").design(loop.name)
         records.append(tuner.record(loop, paper, "paper_qft", samples=args.samples))

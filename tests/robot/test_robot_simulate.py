@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tuner.designers import qft
+from tuner.designers import designer
 from tuner.designs import Design
 from tuner.errors import SpecError
 from tuner.lti.tf import TF
@@ -73,7 +73,8 @@ def designed(puma):
     identification = identify.identify(puma, [1, 2, 3], 3)
     text = identify.problem_text(identification, specs=MANIPULATOR)
     problem = from_dict(tomllib.loads(text), source="identified")
-    designs = [qft.design(problem.loop(f"joint{j}"), starts=1, descend=False) for j in (1, 2, 3)]
+    qft, options = designer("qft"), {"starts": 1, "descend": False}
+    designs = [qft.run(problem.loop(f"joint{j}"), options) for j in (1, 2, 3)]
     assert all(d.status == "certified" for d in designs)
     return problem, designs
 

@@ -10,6 +10,7 @@ exchange adds); :meth:`QFTSet.exchange` grows both from a certificate's violatio
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,7 +94,9 @@ class QFTSet:
         """The template plants."""
         return self.design.samples
 
-    def exchange(self, certificate: Certificate, plant: UncertainPlant, cluster) -> bool:
+    def exchange(
+        self, certificate: Certificate, plant: UncertainPlant, cluster: Sequence[float]
+    ) -> bool:
         """Add where ``certificate`` fails: each violation's frequency with its ``cluster`` of
         neighbours, and the plants (the unstable one first, then each violation's), in the
         certificate's order; whether anything new was added."""

@@ -115,7 +115,7 @@ class _Attempts:
         logged as seeded from the first-order design)."""
         result = design_with(self.designer, self.loop, self.options.replace(prefilter=kind), warm)
         entry: dict[str, Any] = {"prefilter": kind, "status": result.status}
-        if len(warm):
+        if warm:
             entry["seeded_from"] = "first-order"
         self.log.append({**entry, "seconds": result.timings["total"]})
         return result
