@@ -183,7 +183,9 @@ class QFTOptions(Options):
         {}, help="limits name -> [low, high] on named controller gains"
     )
     template: tuple[dict[str, float], ...] | None = option(
-        None, help="plant points of the templates (default: nominal, corners and box edges)"
+        None,
+        help="plant points of the templates besides the nominal plant, each a table "
+        "parameter -> value (missing ones nominal); default: corners and box edges",
     )
     starts: int = option(8, help="local solves of the seeded multi-start")
     seed: int = option(11, help="seed of the starting points")
