@@ -1,10 +1,11 @@
 """docs/ against the code: every problem-file key the parser reads is documented, and only those;
-every designer option is in docs/methods.md.
+the tables of docs/methods.md are the registry's.
 
 The parser's keys are found by the parser itself: a problem that takes every branch (each QFT
 magnitude kind of :data:`MAGNITUDE_KINDS` in its table form, the tracking spec, a controller
 table, weights, evaluation settings, a reference) is loaded while every key a
-:class:`tuner.toml.Table` reads is recorded. A key added to the parser in any of these branches is read, so it shows up here.
+:class:`tuner.toml.Table` reads is recorded. A key added to the parser in any of these branches
+is read, so it shows up here.
 """
 
 from __future__ import annotations
@@ -14,8 +15,10 @@ from pathlib import Path
 
 import pytest
 
-from tuner.errors import SpecError
 from tuner import toml
+from tuner.designers import DESIGNERS
+from tuner.errors import SpecError
+from tuner.harness import docs
 from tuner.spec import problem
 from tuner.spec.specs import MAGNITUDE_KINDS
 
@@ -103,3 +106,15 @@ def test_the_error_example_is_the_parsers_message():
     with pytest.raises(SpecError) as caught:
         problem.from_dict(data, source="p.toml")
     assert str(caught.value) == f"p.toml: {shown}"
+
+
+def test_the_generated_tables_of_methods_md_are_up_to_date():
+    # docs/methods.md's tables of methods, flags, options and record keys are written from the
+    # registry and the record schema (python -m tuner.harness.docs docs/methods.md).
+    methods = DOC.parent / "methods.md"
+    text = methods.read_text(encoding="utf-8")
+    assert docs.rewritten(text) == text, "run: python -m tuner.harness.docs docs/methods.md"
+    for name, designer in DESIGNERS.items():
+        assert f"### Options of `{name}`" in text
+        for option, *_ in designer.Options.describe():
+            assert f"| `{option}` |" in text

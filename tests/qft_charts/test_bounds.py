@@ -33,8 +33,8 @@ from tuner.qft_charts.bounds import (
     intersect,
     phase_grid,
 )
-from tuner.qft_charts.tracking import tracking_bound
 from tuner.qft_charts.templates import templates
+from tuner.qft_charts.tracking import tracking_bound
 from tuner.spec import problem
 from tuner.spec.specs import magnitude
 

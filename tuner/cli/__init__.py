@@ -18,7 +18,7 @@ import sys
 from collections.abc import Sequence
 
 from tuner.cli import commands, parser, robot, runs
-from tuner.cli.commands import EXIT_BAD_INPUT, EXIT_INTERRUPTED
+from tuner.cli.commands import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
 from tuner.errors import TunerError
 
 #: The handler of each command.
@@ -57,3 +57,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tuner: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+
+
+__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "HANDLERS", "main"]

@@ -14,6 +14,7 @@ tunables (``options.exchange.margin_db``); a field whose values are not plain da
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import types
 import typing
@@ -24,7 +25,8 @@ from tuner.errors import SpecError
 
 
 def option(default: Any = dataclasses.MISSING, *, help: str, **metadata: Any) -> Any:
-    """A field of an Options: its default and its help text (``parse``/``dump`` optional).
+    """A field of an Options: its default and its help text (optional: ``parse`` and ``dump``
+    for values that are not plain data, ``kind`` for the docs' word for their type).
 
     A mutable default (a dict of solver options) is copied for every instance.
     """
@@ -106,8 +108,11 @@ class Options:
             if isinstance(hint, type) and issubclass(hint, Options):
                 rows += hint.describe(f"{prefix}{f.name}.")
                 continue
-            text = repr(_dump(default, f)) if default is not dataclasses.MISSING else "required"
-            rows.append((prefix + f.name, type_text(hint), text, f.metadata.get("help", "")))
+            text = (
+                json.dumps(_dump(default, f)) if default is not dataclasses.MISSING else "required"
+            )
+            kind = f.metadata.get("kind") or type_text(hint)
+            rows.append((prefix + f.name, kind, text, f.metadata.get("help", "")))
         return rows
 
 
@@ -258,6 +263,9 @@ def type_text(hint: Any) -> str:
 
 
 def _plural(hint: Any) -> str:
-    return {int: "integers", float: "numbers", str: "strings", bool: "booleans"}.get(
-        hint, type_text(hint)
-    )
+    words = {int: "integers", float: "numbers", str: "strings", bool: "booleans"}
+    if hint in words:
+        return words[hint]
+    if typing.get_origin(hint) in (dict, Mapping) or hint in (dict, Mapping):
+        return "tables"
+    return type_text(hint)

@@ -156,6 +156,7 @@ class HinfOptions(Options):
     plant: str | dict[str, float] = option(
         "nominal", help="the plant to synthesise for: 'nominal' or parameter values (missing "
         "names take their nominal values)", parse=_plant,
+        kind="'nominal' or a table parameter -> value",
     )  # fmt: skip
     order: int | None = option(
         None, help="reduce the controller to this many states (default: full order)"

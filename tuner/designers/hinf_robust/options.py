@@ -118,11 +118,12 @@ class HinfRobustOptions(Options):
         ControllerStructure("pid-filter"), help="pid-filter (kp + ki/s + kd N s/(s + N), N free "
         "unless filter is set) or order-N (strictly proper unless proper)",
         parse=ControllerStructure.parse, dump=ControllerStructure.to_dict,
+        kind="a structure name or table",
     )  # fmt: skip
     init: str | TF = option(
         "auto", help="the initial controller: auto (the better of hinf-reduced and "
         "loop-shaping), hinf-reduced, loop-shaping, qft, or a controller {num, den}",
-        parse=_init, dump=_dump_init,
+        parse=_init, dump=_dump_init, kind="a name or a controller {num, den}",
     )  # fmt: skip
     design_set: DesignSetOptions = option(DesignSetOptions(), help="the initial design set")
     iterations: IterationOptions = option(IterationOptions(), help="the iterations")

@@ -167,6 +167,7 @@ class QFTOptions(Options):
         None, help="controller structure (default: the loop's, else pid): a name or a table "
         "{structure, zeros, poles, integrator, filter}",
         parse=ControllerStructure.parse, dump=ControllerStructure.to_dict,
+        kind="a structure name or table",
     )  # fmt: skip
     prefilter: Literal["none", "first-order", "second-order"] | None = option(
         None, help="prefilter structure (default: the loop's; else, with a tracking spec, the "
