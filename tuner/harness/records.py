@@ -84,8 +84,13 @@ def at(*keys: str) -> Callable[[Record], Any]:
 
 
 def _worst_margin(record: Record) -> float | None:
-    margins = [m for m in (record.get("margins_db") or {}).values() if m is not None]
-    return min(margins) if margins else (None if "margins_db" not in record else math.inf)
+    """The worst margin over every spec of the loop (beside ``all_specs``: a design's own scope
+    may hold no bounded spec at all, an H∞ design's without ``max_norm``)."""
+    every = record.get("all_specs")
+    if not isinstance(every, Mapping):
+        return None
+    margins = [m for m in (every.get("margins_db") or {}).values() if m is not None]
+    return min(margins) if margins else math.inf
 
 
 def _hf_gain(record: Record) -> float | None:
