@@ -1,5 +1,5 @@
 """The committed results reproduce: the designs of results/manipulator/records.jsonl, made again
-here by the benchmark harness's own method registry, are the same designs.
+here by the designer registry, are the same designs.
 
 ``make test`` runs this module under OpenBLAS's default kernel and again under its Sandybridge
 and Prescott kernels (``OPENBLAS_CORETYPE``), so it checks that the committed records do not
@@ -8,7 +8,7 @@ design (controller and prefilter coefficients, the designer's scalar facts) with
 1e-6 of its own size, wall times aside.
 
 The robust fixed-order designer (``hinf-robust``) is a local method that stops when an iteration
-gains less than ``settings.HINF_ROBUST_RTOL``: its design is defined to that tolerance, and a
+gains less than its option ``iterations.rtol``: its design is defined to that tolerance, and a
 kernel that moves one feasibility test of its bisection across the boundary moves the stopping
 point within it (seen: 3.5e-4 in γ on joint 1 under Sandybridge). Its records are held to that:
 the status, its worst-case and nominal γ within twice the tolerance, and the controller's
@@ -24,11 +24,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tuner import settings
-from tuner.harness import bench
+from tuner.designers import DESIGNERS
+from tuner.harness.score import design_info
 from tuner.spec.problem import load
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[1]
 RECORDS = [
     json.loads(line)
     for line in (ROOT / "results" / "manipulator" / "records.jsonl").read_text().splitlines()
@@ -58,19 +58,20 @@ def _coefficients_close(ours: dict | None, theirs: dict | None) -> bool:
     return True
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "committed",
-    [r for r in RECORDS if r["method"] in bench.METHODS and r["method"] != "hinf-robust"],
+    [r for r in RECORDS if r["method"] in DESIGNERS and r["method"] != "hinf-robust"],
     ids=lambda r: f"{r['loop']}-{r['method']}",
 )
 def test_a_committed_design_is_designed_again(committed):
     loop = PROBLEM.loop(committed["loop"])
-    design = bench.METHODS[committed["method"]].design(PROBLEM, loop, {})
+    design = DESIGNERS[committed["method"]].run(loop)
     assert design.status == committed["status"]
     assert _coefficients_close(design.controller.to_dict(), committed["controller"])
     prefilter = design.prefilter.to_dict() if design.prefilter else None
     assert _coefficients_close(prefilter, committed["prefilter"])
-    ours = bench.design_info(design)
+    ours = design_info(design)
     for key, value in committed["design_info"].items():
         if isinstance(value, (str, bool, int)):
             assert ours[key] == value, key
@@ -78,6 +79,7 @@ def test_a_committed_design_is_designed_again(committed):
             assert _close(ours.get(key), value), (key, ours.get(key), value)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "committed",
     [r for r in RECORDS if r["method"] == "hinf-robust"],
@@ -85,11 +87,12 @@ def test_a_committed_design_is_designed_again(committed):
 )
 def test_a_committed_robust_design_is_designed_again_to_its_tolerance(committed):
     loop = PROBLEM.loop(committed["loop"])
-    design = bench.METHODS["hinf-robust"].design(PROBLEM, loop, {})
+    robust = DESIGNERS["hinf-robust"]
+    design = robust.run(loop)
     assert design.status == committed["status"]
-    tolerance = 2 * settings.HINF_ROBUST_RTOL
+    tolerance = 2 * robust.options().iterations.rtol
     for key in ("gamma_worst", "gamma_nominal"):
-        assert design.info[key] == pytest.approx(committed["design_info"][key], rel=tolerance)
+        assert design.details[key] == pytest.approx(committed["design_info"][key], rel=tolerance)
     w = np.logspace(-2, 3, 101)
     ours = _response(design.controller.to_dict(), w)
     theirs = _response(committed["controller"], w)

@@ -1,7 +1,9 @@
-"""The one home of tuner's numeric defaults: tolerances, grid sizes, seeds and solver options.
+"""The one home of tuner's cross-cutting numerics: tolerances, grid sizes and seeds.
 
-Nothing else in the package writes these numbers as literals; change them here (or pass them as
-options) and every module follows.
+What the certificate, the scoring, the kernel, the figures, the robot and the runs share lives
+here; nothing else in the package writes these numbers as literals. A designer's tunables are
+not here: they are fields of its ``Options`` (``tuner/designers/*/options.py``), with their
+defaults, recorded in every design and sweepable.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ EDGE_POINTS = 11
 #: Default points per axis of a parameter grid.
 GRID_POINTS = 5
 
-# --- Certificate (tuner verify) --------------------------------------------------------------
+# --- Certificate (tuner.certificate) -----------------------------------------------------------
 #: Points of the dense verification grid (log-spaced).
 VERIFY_FREQ_POINTS = 4000
 #: Decades the verification grid extends below the lowest and above the highest crossover.
@@ -73,103 +75,7 @@ EVALUATE_RANDOM_SAMPLES = 200
 #: Seed of the evaluation draw.
 EVALUATE_SEED = 7
 
-# --- QFT designer ----------------------------------------------------------------------------
-#: Design frequencies span this many decades below and above the reference frequency (the
-#: highest finite spec band edge), at QFT_POINTS_PER_DECADE.
-QFT_DECADES_BELOW = 2.0
-QFT_DECADES_ABOVE = 0.5
-QFT_POINTS_PER_DECADE = 8
-#: Sparse tails of the automatic design grid, this many decades beyond either end of it.
-QFT_TAIL_DECADES = 3.0
-QFT_TAIL_POINTS_PER_DECADE = 2
-#: Frequencies the exchange may add, relative to the reference frequency (below this, the
-#: design constraints differ from their DC limits only at rounding level).
-QFT_EXCHANGE_RANGE = (1e-6, 1e3)
-#: Each violation joins the design set with these neighbours (factors on its frequency).
-QFT_EXCHANGE_CLUSTER = (0.9, 0.97, 1.0, 1.03, 1.1)
-#: Template samples: nominal, corners and this many points along every edge of the box (where a
-#: template's boundary lies); the exchange adds interior plants where the certificate finds them.
-QFT_TEMPLATE_EDGE_POINTS = 4
-#: Every design constraint is tightened by this margin (dB), so that the certificate, which
-#: checks between design frequencies and on fresh plants, is not failed by interpolation alone.
-QFT_MARGIN_DB = 0.02
-#: The lighter certificate that screens each candidate before the full one (a refusal by it
-#: is final for that candidate; an acceptance is checked by the full certificate).
-QFT_SCREEN_CERTIFICATE = {"random_samples": 100, "points": 1000}
-#: Seeded multi-start: a cloud of this many points (the loop-shaping guess and a Sobol sequence
-#: around it, seeded) is evaluated on the NLP's constraints at once, and the QFT_STARTS best by
-#: objective + QFT_SCREEN_PENALTY x worst violation (in log|.|^2 units) start local solves.
-QFT_CLOUD = 256
-QFT_STARTS = 8
-QFT_SCREEN_PENALTY = 10.0
-QFT_SEED = 11
-#: The seeded starts (after the loop-shaping guess) fill a box of this many decades either side
-#: of the guess's values; a zero-allowed gain starts at zero in this share of them.
-QFT_START_DECADES = 2.0
-QFT_START_ZERO_SHARE = 0.25
-#: Certificate-driven exchange rounds (solve, certify, add the violations) at most.
-QFT_EXCHANGE_ROUNDS = 12
-#: Exchange rounds of the exact (margin-free) solve from the multi-start's certified design.
-QFT_EXACT_ROUNDS = 4
-#: A start that ends feasible within this of the objective's floor over the variable box (its
-#: least value, e.g. Kd at its lower bound) ends the multi-start: no other start can do better.
-QFT_FLOOR_TOL = 1e-9
-#: Box on every controller/prefilter coefficient variable (optimised as logarithms, except the
-#: zero-allowed ones, which range over [0, high]).
-QFT_VALUE_RANGE = (1e-6, 1e6)
-#: A zero-allowed gain (a PID's integral gain) below this is taken as exactly zero: what the
-#: interior point leaves of an active zero bound. A pole that near the origin would fail the
-#: certificate's stability test anyway (STABILITY_RTOL).
-QFT_ZERO_GAIN = 1e-7
-#: Damping range of a second-order prefilter.
-QFT_DAMPING_RANGE = (0.3, 5.0)
-#: IPOPT options for every QFT solve.
-QFT_IPOPT = {
-    "ipopt.print_level": 0,
-    "ipopt.sb": "yes",
-    "ipopt.max_iter": 300,
-    "ipopt.max_cpu_time": 2.0,
-    "ipopt.tol": 1e-8,
-    "ipopt.acceptable_tol": 1e-6,
-    "print_time": False,
-    "show_eval_warnings": False,
-}
-#: Starts of an exchange round after the first: the previous round's best feasible solutions.
-QFT_WARM_STARTS = 3
-#: Starts handed to IPOPT in a round where the SQP found no feasible point from any start.
-QFT_IPOPT_STARTS = 2
-#: A solver's point counts as feasible when no constraint (in log|.|^2 units) is violated by more.
-QFT_FEASIBILITY_TOL = 1e-6
-#: The first solver of every QFT NLP: casadi's SQP with the dense active-set QP solver qpOASES.
-#: A QFT NLP has a handful of variables and hundreds of inequality constraints, few of them active:
-#: an active-set SQP solves it in about a tenth of IPOPT's time (whose every iteration factorises
-#: the whole KKT system). IPOPT takes over from the same start where the SQP fails.
-QFT_SQP = {
-    "qpsol": "qpoases",
-    "qpsol_options": {"printLevel": "none", "error_on_fail": False},
-    # A start that has not converged by then rarely ends anywhere better than the others.
-    "max_iter": 25,
-    # The NLP is not convex: with the Lagrangian Hessian as it is, many starts stop after one
-    # step (the search direction too small). Clipping its negative eigenvalues, and a longer
-    # line search, find the same or better optima from every start of the paper's joints
-    # (PID, PID with filter, lead-lag; measured over the eight screened starts).
-    "convexify_strategy": "eigen-clip",
-    "max_iter_ls": 5,
-    "tol_pr": 1e-9,
-    "tol_du": 1e-9,
-    # Unexpanded: expanding to SX makes each solve faster but costs more to build than a
-    # round's few solves save.
-    "expand": False,
-    "error_on_fail": False,
-    "print_time": False,
-    "print_header": False,
-    "print_iteration": False,
-    "print_status": False,
-    # A failed evaluation (a NaN at an extreme trial point) ends that start; nothing to print.
-    "show_eval_warnings": False,
-}
-
-# --- QFT templates and bounds (tuner.freq.templates, tuner.freq.bounds) -----------------------
+# --- QFT templates and bounds, for figures (tuner.qft_charts) ----------------------------------
 #: Template samples: a box grid with this many points per uncertain axis (fills the template).
 TEMPLATE_GRID_POINTS = 7
 #: Template samples: points along every edge of the box (where a template's boundary lies).
@@ -192,15 +98,13 @@ BOUND_WORKLIST_MAX = 400_000
 #: Largest (template points x phases x magnitudes) block evaluated at once in a scan (memory).
 BOUND_SCAN_BLOCK = 2_000_000
 
-# --- Plots (tuner.plot) ----------------------------------------------------------------------
+# --- Figures (tuner.harness.figures) -----------------------------------------------------------
 #: Resolution of every written PNG (dots per inch) and the figure size (inches).
 PLOT_DPI = 110
 PLOT_SIZE = (8.0, 5.5)
-#: Frequencies of the validation curves, spanning decades around the family's crossovers, and
-#: the coarse grid (low, high rad/s, points) that locates those crossovers.
+#: Frequencies of the validation curves, spanning decades around the family's crossovers.
 PLOT_FREQ_POINTS = 600
 PLOT_DECADES_AROUND_CROSSOVER = 2.0
-PLOT_COARSE_GRID = (1e-5, 1e6, 551)
 #: Random plants drawn for the validation curves (besides nominal, corners and edges), and seed.
 PLOT_RANDOM_SAMPLES = 40
 PLOT_SEED = 5
@@ -211,7 +115,7 @@ PLOT_STEP_POINTS = 401
 PLOT_DESIGN_POINTS = 8
 PLOT_DESIGN_DECADES = (2.0, 1.0)
 
-# --- Loop margins (tuner.freq.margins) -------------------------------------------------------
+# --- Loop margins (tuner.lti.margins) ----------------------------------------------------------
 #: Points of the log grid on which gain/phase crossovers and the |S|, |T| peaks are located, and
 #: the decades it spans around the loops' crossovers.
 MARGIN_FREQ_POINTS = 4000
@@ -222,7 +126,7 @@ MARGIN_DC_FACTOR = 1e-6
 #: Bisection steps refining each crossover between grid points (each halves the log-w bracket).
 MARGIN_BISECTIONS = 50
 
-# --- Benchmark harness (tuner.bench, tuner.tables) -------------------------------------------
+# --- Tables (tuner.report.tables) --------------------------------------------------------------
 #: Significant digits of the numbers in Markdown and LaTeX tables (CSV keeps full precision).
 TABLE_DIGITS = 4
 
@@ -367,7 +271,7 @@ HINF_BANDWIDTH_GRID = (1e-6, 1e7, 1301)
 #: Frequencies of the H∞ figures (low, high rad/s, points).
 PLOT_HINF_GRID = (1e-4, 1e4, 801)
 
-# --- Batch runs and sweeps (tuner.batch, tuner.sweep) ----------------------------------------
+# --- Batch runs and sweeps (tuner.runs) --------------------------------------------------------
 #: Hex digits of a batch task's id (a hash of what the task is; its record's file name).
 BATCH_ID_LENGTH = 16
 #: Trials a sweep runs when ``--trials`` is not given (the study's total, finished trials).
@@ -388,69 +292,3 @@ SWEEP_SQLITE_TIMEOUT = 120.0
 #: Constraint value (dB of violation) of an uncertified design whose certificate measures no
 #: margin (an unstable loop): infeasible by this much, since no margin says by how much.
 SWEEP_UNMEASURED_VIOLATION_DB = 1.0
-
-# --- Robust fixed-order H∞ designer (tuner.designers.hinf_robust) ----------------------------
-#: Initial design set: the box's corners, this many points along every edge (corners included)
-#: and this many seeded random plants (seed distinct from VERIFY_SEED: the certificate's random
-#: plants stay fresh).
-HINF_ROBUST_EDGE_POINTS = 3
-HINF_ROBUST_RANDOM = 4
-HINF_ROBUST_SEED = 41
-#: The full-order H∞ design that starts the iterations (``init`` ``hinf-reduced``) is built this
-#: far above the optimum (a relative margin) before its reduction to the structure's order.
-HINF_ROBUST_INIT_MARGIN = 0.1
-#: Design frequencies: this many, log-spaced over decades below the lowest and above the highest
-#: crossover of the initial controller's loops with the design plants.
-HINF_ROBUST_POINTS = 120
-HINF_ROBUST_DECADES = 3.0
-#: A convex-concave iteration stops when it lowers the design-set γ by less than this (relative),
-#: or after this many iterations; each iteration's bisection on γ stops at this relative width.
-HINF_ROBUST_RTOL = 1e-3
-HINF_ROBUST_ITERATIONS = 60
-HINF_ROBUST_BISECTION_RTOL = 1e-3
-#: On convergence, the design plants' highest local maxima (at most this many) are refined on
-#: this many points between their neighbouring design frequencies; where one stands above γ by
-#: more than HINF_ROBUST_RTOL, its frequency joins the design set and the iterations go on.
-HINF_ROBUST_PEAKS = 24
-HINF_ROBUST_PEAK_POINTS = 41
-#: The bisection's first trial lies this fraction below the current γ (later, the last
-#: iteration's relative decrease, within these limits); the bracket is halved until it is this
-#: fraction of that step wide (at least HINF_ROBUST_BISECTION_RTOL).
-HINF_ROBUST_FIRST_STEP = 0.5
-HINF_ROBUST_STEP_RANGE = (2e-3, 0.5)
-HINF_ROBUST_BISECTION_FRACTION = 0.25
-#: A solve whose new characteristic polynomials are not all Hurwitz adds the frequencies where
-#: Re(phi/phi_k) is least (on a grid of this many points spanning every root's magnitude by
-#: HINF_ROBUST_ROOT_DECADES on each side) and is repeated, at most this many times.
-HINF_ROBUST_STABILITY_POINTS = 20000
-HINF_ROBUST_ROOT_DECADES = 3.0
-HINF_ROBUST_STABILITY_REPAIRS = 8
-#: Cones are imposed where the norm at the current controller is at least this fraction of the
-#: largest (elsewhere only Re(phi/phi_k) > 0); all of them when a pruned one rises above γ.
-HINF_ROBUST_ACTIVE = 0.85
-#: Re(phi/phi_k) at w = 0 and w -> inf must stay above this (no root may cross there).
-HINF_ROBUST_EDGE_RATIO = 1e-6
-#: Decision variables are scaled by the current coefficients' magnitudes, floored at this
-#: fraction of the largest (Clarabel then sees unit-sized variables).
-HINF_ROBUST_SCALE_FLOOR = 1e-6
-#: Exchange: rounds (solve, certify, add the worst plants and frequencies) at most; plants added
-#: per round; stop when the certified worst case is within this of the design-set γ (relative;
-#: 0.1 %, tighter than the 1 % asked for: a gap of a few tenths of a percent is a plant between
-#: the design plants, which one more round removes).
-HINF_ROBUST_ROUNDS = 6
-HINF_ROBUST_ADD_PLANTS = 4
-HINF_ROBUST_AGREEMENT = 1e-3
-#: Frequencies added around each worst frequency the certificate finds (factors on it).
-HINF_ROBUST_CLUSTER = (0.9, 0.97, 1.0, 1.03, 1.1)
-#: Where an initial controller lacks poles, rolls off, or is padded with common factors, the
-#: factor (s + a) has a = this times the nominal loop's crossover.
-HINF_ROBUST_ROLLOFF_RATIO = 10.0
-#: The loop-shaping PID k (s + wc/r)^2 / (s (s + r wc)), k setting |L(j wc)| = 1 on the nominal
-#: plant: r, and the crossovers wc scanned (low, high rad/s, points).
-HINF_ROBUST_SHAPING_RATIO = 4.0
-HINF_ROBUST_SHAPING_GRID = (1e-3, 1e4, 71)
-#: Clarabel options of every robust H∞ SOCP.
-HINF_ROBUST_CLARABEL = {"max_iter": 100}
-#: The coarse grid (low, high rad/s, points) that scores initial controllers and locates the
-#: crossovers that place the design frequencies.
-HINF_ROBUST_COARSE_GRID = (1e-5, 1e6, 551)

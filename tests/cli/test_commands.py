@@ -196,7 +196,7 @@ def test_design_infeasible_exits_1_with_a_diagnosis(capsys, tmp_path):
         (["--controller", "foo"], "unknown controller structure"),
         (["--zeros", "2"], "structure options need --controller"),
         (["--controller", "lead-lag", "--zeros", "3", "--poles", "1"], "zeros <= poles"),
-        (["--prefilter", "third-order"], "unknown prefilter"),
+        (["--prefilter", "third-order"], "options.prefilter: unknown value"),
         (["--limit", "kd=3"], "GAIN=LOW:HIGH"),
         (["--frequencies", "1,-2"], "positive and finite"),
         (["--objective", "speed"], "unknown objective"),

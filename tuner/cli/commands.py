@@ -83,8 +83,8 @@ def design(args: argparse.Namespace) -> int:
     problem = api.load(args.problem)
     names = list(problem.loops) if args.loop == ["all"] else args.loop
     loops = [problem.loop(name) for name in names]
-    options = design_options(args)
     method = designer(args.method)
+    options = method.options(design_options(args)).to_dict()  # checked before anything runs
     documents, comparisons = [], []
     for loop in loops:
         note(f"designing {loop.name} ...")

@@ -183,8 +183,17 @@ def _as(value: Any, hint: Any, source: str | None, key: str) -> Any:
         return hint.from_dict(value, source=source, key=key)
     ok, converted = _scalar(value, hint, origin, args, source, key)
     if not ok:
-        raise SpecError("wrong type", source=source, key=key, expected=type_text(hint), got=value)
+        raise _mismatch(value, hint, source, key)
     return converted
+
+
+def _mismatch(value: Any, hint: Any, source: str | None, key: str) -> SpecError:
+    """The error of a value that is not a ``hint``: an unknown choice, or a wrong type."""
+    choices = typing.get_origin(hint) is Literal or any(
+        typing.get_origin(a) is Literal for a in typing.get_args(hint)
+    )
+    message = "unknown value" if choices else "wrong type"
+    return SpecError(message, source=source, key=key, expected=type_text(hint), got=value)
 
 
 def _union(value: Any, args: tuple, hint: Any, source: str | None, key: str) -> Any:
@@ -195,7 +204,7 @@ def _union(value: Any, args: tuple, hint: Any, source: str | None, key: str) -> 
             return _as(value, arg, source, key)
         except SpecError:
             continue
-    raise SpecError("wrong type", source=source, key=key, expected=type_text(hint), got=value)
+    raise _mismatch(value, hint, source, key)
 
 
 def _scalar(value: Any, hint: Any, origin: Any, args: tuple, source, key) -> tuple[bool, Any]:
