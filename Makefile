@@ -2,14 +2,16 @@
 #   make demo   - create .venv/, install tuner, reproduce the seed paper, tune its three joints
 #                 (QFT, with its figures) and benchmark every method beside the paper's designs;
 #                 writes results/
-#   make test   - create .venv/, install tuner with test tools, lint and run the tests (the
+#   make test   - create .venv/, install tuner with test tools, lint and run every test (the
 #                 solver-heavy ones again under two other OpenBLAS kernels)
+#   make test-fast - the quick loop while working: lint, and the tests that are neither
+#                 solver-heavy nor start processes nor open a database (under a minute)
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint bench robot sweeps clean
+.PHONY: setup demo test test-fast lint bench robot sweeps clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -41,6 +43,11 @@ test: $(STAMP)
 		OPENBLAS_CORETYPE=$$kernel $(BIN)/python -m pytest -q -p no:cacheprovider $(KERNEL_TESTS) \
 			|| exit 1; \
 	done
+
+test-fast: $(STAMP)
+	$(BIN)/python -m ruff check tuner tests benchmarks examples
+	$(BIN)/python -m ruff format --check tuner tests benchmarks examples
+	$(BIN)/python -m pytest -q -m "not slow and not processes and not database"
 
 # The robot pipeline: identify the PUMA 560's six joint plants (pinocchio model), design them
 # (QFT), validate the designs on the nonlinear coupled robot. Exit 1 of `simulate` (a joint that
