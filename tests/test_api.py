@@ -89,7 +89,7 @@ def test_the_top_level_names_are_the_api():
     # The verbs are functions (no submodule of tuner shadows them), and every API name is here.
     for verb in ("verify", "evaluate", "bench", "design", "table", "load", "record"):
         assert callable(getattr(tuner, verb)) and getattr(tuner, verb) is getattr(api, verb)
-    assert set(tuner.__all__) - {"__version__", "api"} == set(api.__all__)
+    assert set(tuner.__all__) - {"API", "__version__", "api"} == set(api.__all__)
 
 
 def cli_error(capsys, tmp_path, text):

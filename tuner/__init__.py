@@ -14,8 +14,8 @@ The verbs of the command line are functions here (:mod:`tuner.api`), loaded on f
 
 __version__ = "0.1.0"
 
-#: Names of :mod:`tuner.api` offered here.
-_API_NAMES = (
+#: The names of :mod:`tuner.api`, offered here too (its ``__all__``).
+API = (
     "TF",
     "Certificate",
     "ClosedLoops",
@@ -43,12 +43,12 @@ _API_NAMES = (
     "write_results",
 )
 
-__all__ = ["__version__", "api", *_API_NAMES]
+__all__ = ["API", "__version__", "api", *API]
 
 
 def __getattr__(name: str):
     # PEP 562: the API (and python-control, scipy, ... behind it) is imported on first use only.
-    if name == "api" or name in _API_NAMES:
+    if name == "api" or name in API:
         import importlib
 
         api = importlib.import_module("tuner.api")

@@ -33,10 +33,11 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from tuner.certificate import Certificate, Scope
+from tuner import API
+from tuner.certificate import Certificate
 from tuner.certificate import verify as certify
 from tuner.designers import designer
-from tuner.designs import Design, Status, load_design
+from tuner.designs import Design, load_design
 from tuner.errors import SpecError
 from tuner.harness import layouts, output
 from tuner.harness import reproduce as reproduction
@@ -44,7 +45,6 @@ from tuner.harness import run as harness
 from tuner.harness.records import read_records
 from tuner.harness.score import compare as score_designs
 from tuner.harness.score import score
-from tuner.lti.tf import TF
 from tuner.scoring import Evaluation
 from tuner.scoring import evaluate as step_scores
 from tuner.spec import interop
@@ -52,33 +52,8 @@ from tuner.spec import problem as problem_mod
 from tuner.spec.interop import ClosedLoops
 from tuner.spec.problem import Loop, Problem
 
-__all__ = [
-    "TF",
-    "Certificate",
-    "ClosedLoops",
-    "Design",
-    "Evaluation",
-    "Loop",
-    "Problem",
-    "Scope",
-    "SpecError",
-    "Status",
-    "as_design",
-    "bench",
-    "certificate_from_dict",
-    "compare",
-    "design",
-    "evaluate",
-    "figures",
-    "load",
-    "loop",
-    "methods",
-    "record",
-    "table",
-    "to_control",
-    "verify",
-    "write_results",
-]
+#: The API's names: those ``tuner`` offers (one list, in the package's ``__init__``).
+__all__ = list(API)
 
 _API = "<api>"
 
