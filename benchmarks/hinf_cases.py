@@ -3,9 +3,10 @@
 Each loop's ``[hinf.optimum]`` cites a book's or a toolbox test's figure where there is one, and
 slycot's otherwise: python-control's ``mixsyn`` (SB10AD) on the loop's nominal plant and weights,
 given what :data:`PEER_INPUTS` says where SB10AD refuses the problem as it stands, and its
-controller judged by the certificate on the true plant (:func:`tuner.designers.hinf.norm_at`:
-exact delay, true weights); where that is infinite (a weight's pole on the axis the peer's
-controller does not hold), the peer's own closed-loop norm on the problem it was given.
+controller judged by the certificate on the true plant
+(:func:`tuner.designers.hinf.designer.norm_at`: exact delay, true weights); where that is
+infinite (a weight's pole on the axis the peer's controller does not hold), the peer's own
+closed-loop norm on the problem it was given.
 
     python benchmarks/hinf_cases.py --check     # every stored slycot optimum against the peer
     python benchmarks/hinf_cases.py --write     # rewrite them (the file's other text is kept)
@@ -28,9 +29,11 @@ import control
 import numpy as np
 
 from tuner import files
-from tuner.designers import hinf
+from tuner.designers.hinf.designer import norm_at
+from tuner.designers.hinf.generalized import mixed_sensitivity
+from tuner.designers.hinf.options import SynthesisOptions
 from tuner.designers.hinf.scaling import Scaling
-from tuner.lti.statespace import StateSpace, hinf_norm, mixed_sensitivity, pade_realisation
+from tuner.lti.statespace import StateSpace, hinf_norm, pade_realisation
 from tuner.lti.tf import TF
 from tuner.spec.problem import Loop, Problem, load
 
@@ -90,8 +93,9 @@ def _shifted(tf: TF, shift: float) -> TF:
 
 def _sb10ad(plant: TF, weights: dict[str, TF | None], pade: StateSpace | None):
     """SB10AD on python-control's own realisation (``mixsyn``) where it can build one, then on
-    tuner's (:func:`tuner.freq.statespace.mixed_sensitivity`), then on that scaled as tuner's
-    synthesis scales it, until one gives a stable loop: ``(K, CL, γ reported, realisation)``."""
+    tuner's (:func:`tuner.designers.hinf.generalized.mixed_sensitivity`), then on that scaled as
+    tuner's synthesis scales it, until one gives a stable loop: ``(K, CL, γ reported,
+    realisation)``."""
     tries = []
     if pade is None and all(w is None or w.proper for w in weights.values()):
         tries.append("python-control")
@@ -109,7 +113,8 @@ def _sb10ad(plant: TF, weights: dict[str, TF | None], pade: StateSpace | None):
                     )  # fmt: skip
                 else:
                     generalized = mixed_sensitivity(plant, **weights, input_dynamics=pade)
-                    scaling = Scaling.of(generalized) if realisation == "tuner, scaled" else None
+                    scaled = realisation == "tuner, scaled"
+                    scaling = Scaling.of(generalized, SynthesisOptions()) if scaled else None
                     if scaling is not None:
                         generalized = scaling.plant(generalized)
                     system = control.ss(*generalized.system.matrices())
@@ -133,7 +138,7 @@ def peer(loop: Loop) -> Peer:
     value = loop.plant.evaluate(loop.plant.points([point]))
     plant = TF(tuple(value.num[0].tolist()), tuple(value.den[0].tolist()))
     delay = float(np.atleast_1d(value.delay)[0])
-    weights = hinf.loop_weights(loop)
+    weights = loop.hinf.transfer_functions()
     shift = float(inputs.get("shift", 0.0))
     if shift:
         plant = _shifted(plant, shift)
@@ -145,7 +150,7 @@ def peer(loop: Loop) -> Peer:
     K, CL, reported, realisation = _sb10ad(plant, weights, pade)
     own, _ = hinf_norm(StateSpace(CL.A, CL.B, CL.C, CL.D))
     controller = StateSpace(K.A, K.B, K.C, K.D).tf()
-    true = hinf.norm_at(loop, point, controller)
+    true = norm_at(loop, point, controller)
     return Peer(controller, reported, own, true, realisation, delay > 0)
 
 

@@ -13,8 +13,8 @@ poles), in the same run:
    initial design plants on a lighter grid, unstable = ``PENALTY``), seeded; the winner is
    re-judged by the full certificate (``tuner.verify.verify``).
 3. **bound**: the largest per-plant full-order optimum γ* over a set of box plants (corners,
-   edge points and seeded random ones), each from ``tuner.designers.hinf.design(loop,
-   plant=...)``: no controller of any order can do better on the box, so
+   edge points and seeded random ones), each from ``tuner.designers.designer("hinf").run(loop,
+   {"plant": ...})``: no controller of any order can do better on the box, so
    ``gamma_worst / bound - 1`` bounds how far tuner's result is from the robust optimum.
 4. **paper**: the certificate's norm of the paper's K1-K3 (the loop's ``paper_hinf`` reference).
 
@@ -45,7 +45,7 @@ from scipy.optimize import differential_evolution  # noqa: E402
 
 from tuner import files  # noqa: E402
 from tuner.certificate import mixed_sensitivity_norms, verify  # noqa: E402
-from tuner.designers import hinf, hinf_robust  # noqa: E402
+from tuner.designers import designer, hinf_robust  # noqa: E402
 from tuner.designs import Design  # noqa: E402
 from tuner.lti.tf import TF  # noqa: E402
 from tuner.spec import problem as problem_mod  # noqa: E402
@@ -157,10 +157,10 @@ def bound(loop: Loop) -> dict[str, Any]:
     best: dict[str, Any] = {"gamma": -math.inf}
     for i in range(len(samples)):
         point = samples.point(i)
-        record = hinf.design(loop, plant=point)
-        gamma = record.info.get("gamma_optimal", math.nan)
+        record = designer("hinf").run(loop, {"plant": point})
+        gamma = record.details.get("gamma_optimal", math.nan)
         if record.status == "certified" and gamma > best["gamma"]:
-            best = {"gamma": gamma, "achieved": record.info.get("gamma"), "parameters": point}
+            best = {"gamma": gamma, "achieved": record.details.get("gamma"), "parameters": point}
     best.update(plants=len(samples), seconds=time.perf_counter() - start)
     return best
 

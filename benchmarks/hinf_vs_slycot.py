@@ -7,11 +7,12 @@ python-control's hinfsyn test plant (``robust_test.py``, optimum 0).
 
 Per case:
 
-- **ours**: ``tuner.designers.hinf.synthesize`` on the loop's synthesis plant (the generalized
-  plant ``tuner.designers.hinf.synthesis_plant`` builds: a dead time by its Padé approximant),
-  best wall time of ``--repeat`` runs; the route that won, the controller's order, and γ as the
-  design record holds it (``tuner.designers.hinf.design``: the certificate's norm on the true
-  plant, exact delay and true weights), with its ratio to the case's cited optimum;
+- **ours**: ``tuner.designers.hinf.synthesis.synthesize`` on the loop's synthesis plant (the
+  generalized plant ``tuner.designers.hinf.plant.synthesis_plant`` builds: a dead time by its
+  Padé approximant), best wall time of ``--repeat`` runs; the route that won, the controller's
+  order, and γ as the design record holds it (``tuner.designers.designer("hinf").run``: the
+  certificate's norm on the true plant, exact delay and true weights), with its ratio to the
+  case's cited optimum;
 - **slycot**: ``control.hinfsyn`` (SB10AD) on the same generalized plant, best of ``--repeat``:
   its achieved norm (the Hamiltonian test on its closed loop; inf when its loop is unstable) or
   why it refused;
@@ -22,7 +23,7 @@ own setup and solve; the closed-form reconstruction; the Riccati route; the clos
 as shares of its total, medians over the cases.
 
 A second table compares our joint designs with the paper's K1-K3, both judged by the
-certificate (``tuner.verify.verify``): on the synthesis plant and over the certificate's plant
+certificate (``tuner.certificate.verify``): on the synthesis plant and over the certificate's plant
 samples.
 
 Regenerate: ``.venv/bin/python benchmarks/hinf_vs_slycot.py --out results/benchmarks`` (about a
@@ -57,9 +58,13 @@ from _timing import best_time  # noqa: E402
 
 from tuner import files  # noqa: E402
 from tuner.certificate import verify  # noqa: E402
-from tuner.designers import hinf  # noqa: E402
 from tuner.designers.base import Stopwatch  # noqa: E402
-from tuner.lti.statespace import GeneralizedPlant, StateSpace, hinf_norm  # noqa: E402
+from tuner.designers.hinf import DESIGNER  # noqa: E402
+from tuner.designers.hinf.designer import norm_at  # noqa: E402
+from tuner.designers.hinf.generalized import GeneralizedPlant  # noqa: E402
+from tuner.designers.hinf.plant import synthesis_plant  # noqa: E402
+from tuner.designers.hinf.synthesis import synthesize  # noqa: E402
+from tuner.lti.statespace import StateSpace, hinf_norm  # noqa: E402
 from tuner.spec import problem as problem_mod  # noqa: E402
 from tuner.spec.specs import QFTSpecs  # noqa: E402
 
@@ -94,7 +99,7 @@ def cases() -> list[Case]:
     problem = problem_mod.load(CASES)
     found = []
     for name, loop in problem.loops.items():
-        built = hinf.synthesis_plant(loop, dict(loop.plant.nominal))
+        built = synthesis_plant(loop, dict(loop.plant.nominal))
         optimum = loop.hinf.optimum
         found.append(
             Case(name, built.generalized, loop, built.bandwidth, optimum.value, optimum.source)
@@ -120,7 +125,7 @@ def measure(case: Case, repeat: int) -> dict[str, Any]:
     def ours():
         watch = Stopwatch()
         watches.append(watch)
-        return hinf.synthesize(case.plant, frequency=case.frequency, watch=watch)
+        return synthesize(case.plant, frequency=case.frequency, watch=watch)
 
     seconds, result = best_time(ours, repeat)
     fastest = min(watches, key=lambda w: w.totals()["total"]).totals()
@@ -136,9 +141,9 @@ def measure(case: Case, repeat: int) -> dict[str, Any]:
         row[f"share_{label}"] = sum(fastest.get(s, 0.0) for s in stages) / fastest["total"]
     row["share_clarabel"] = fastest.get("clarabel", 0.0) / fastest["total"]
     if case.loop is not None:
-        record = hinf.design(case.loop)
-        row["ours_gamma"] = record.info.get("gamma", math.inf)
-        row["ours_order"] = record.info.get("order", row["ours_order"])
+        record = DESIGNER.run(case.loop)
+        row["ours_gamma"] = record.details.get("gamma", math.inf)
+        row["ours_order"] = record.details.get("order", row["ours_order"])
     else:
         row["ours_gamma"] = result.gamma
     row["optimum"] = case.optimum
@@ -170,15 +175,15 @@ def paper_table() -> list[dict[str, Any]]:
     for name in ("joint1", "joint2", "joint3"):
         loop = problem.loop(name)
         hinf_loop = dataclasses.replace(loop, qft=QFTSpecs())
-        nominal = hinf.design(loop)
-        worst = nominal.info["worst_case_norm"]["parameters"]
-        for ours in (nominal, hinf.design(loop, plant=worst)):
-            point = ours.info["plant"]["parameters"]
+        nominal = DESIGNER.run(loop)
+        worst = nominal.details["worst_plant"]["parameters"]
+        for ours in (nominal, DESIGNER.run(loop, {"plant": worst})):
+            point = ours.details["plant"]["parameters"]
             row: dict[str, Any] = {"joint": name, "plant": point, "ours_status": ours.status}
             paper = loop.reference("paper_hinf").design(name)
             for label, design in (("ours", ours), ("paper", paper)):
                 box = verify(hinf_loop, design)
-                row[f"{label}_at_plant"] = hinf.norm_at(hinf_loop, point, design.controller)
+                row[f"{label}_at_plant"] = norm_at(hinf_loop, point, design.controller)
                 row[f"{label}_worst"] = box.spec("hinf_norm").value
                 row[f"{label}_order"] = len(design.controller.den) - 1
                 row[f"{label}_stable"] = box.stability.passed
@@ -224,12 +229,12 @@ def markdown(rows: list[dict[str, Any]], paper: list[dict[str, Any]], repeat: in
         f" {totals['median_time_ratio']:.2f} over the {totals['slycot_solved']} cases where"
         " slycot returns a stable loop.**",
         "",
-        "γ is the design record's (`tuner.designers.hinf.design`: the certificate's norm on the"
+        "γ is the design record's (the `hinf` designer's: the certificate's norm on the"
         " true plant, exact delay, true weights); the optimum and its source are the case's"
         " (`problems/hinf/cases.toml`). slycot γ is its achieved norm by the same Hamiltonian"
-        " test (`tuner.freq.statespace.hinf_norm`) on the same generalized plant. Times are the"
-        " synthesis alone (ours: `hinf.synthesize`, both routes and the closed-loop checks;"
-        " slycot: `control.hinfsyn`).",
+        " test (`tuner.lti.statespace.hinf_norm`) on the same generalized plant. Times are the"
+        " synthesis alone (ours: `hinf.synthesis.synthesize`, both routes and the closed-loop"
+        " checks; slycot: `control.hinfsyn`).",
         "",
         "| case | states | ours γ | optimum | γ / optimum | route | order | ours s | slycot γ"
         " | slycot s | time ratio | slycot |",
@@ -255,12 +260,19 @@ def markdown(rows: list[dict[str, Any]], paper: list[dict[str, Any]], repeat: in
         "| --- | --- |",
         *(f"| {label} | {shares[label]:.0%} |" for label in STAGES),
         f"| of the LMI SDPs: Clarabel | {shares['clarabel']:.0%} |",
+    ]
+    return "\n".join(lines + _paper_lines(paper)) + "\n"
+
+
+def _paper_lines(paper: list[dict[str, Any]]) -> list[str]:
+    """The report's table of the seed paper's joints."""
+    lines = [
         "",
         "## The seed paper's joints: our designs beside K1-K3",
         "",
         "Mixed-sensitivity norm ||[W_S S; W_U K S; W_T T]||∞ with the paper's weights, computed by"
-        " the certificate (`tuner.verify.verify`): on the synthesis plant, and the worst over the"
-        " certificate's plant samples (nominal, corners, edges, 600 random). Per joint, ours is"
+        " the certificate (`tuner.certificate.verify`): on the synthesis plant, and the worst over"
+        " the certificate's plant samples (nominal, corners, edges, 600 random). Per joint, ours is"
         " synthesised for the nominal plant, then for the plant where that design's norm is"
         " worst.",
         "",
@@ -276,7 +288,7 @@ def markdown(rows: list[dict[str, Any]], paper: list[dict[str, Any]], repeat: in
             f" {_g(r['paper_worst'], 5)} | {r['ours_order']} / {r['paper_order']} |"
             f" {r['ours_stable']} / {r['paper_stable']} |"
         )
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:

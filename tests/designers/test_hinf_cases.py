@@ -20,7 +20,8 @@ import control
 import numpy as np
 import pytest
 
-from tuner.designers import hinf
+from tuner.designers.base import Status
+from tuner.designers.hinf import DESIGNER
 from tuner.spec.problem import load
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -45,7 +46,7 @@ def _independent_norm(loop, controller) -> tuple[float, bool]:
     K = control.tf(controller.num, controller.den)
     weights = {
         name: control.tf(w.num, w.den) if w is not None else None
-        for name, w in hinf.loop_weights(loop).items()
+        for name, w in loop.hinf.transfer_functions().items()
     }
 
     def stack(w: np.ndarray) -> np.ndarray:
@@ -70,7 +71,7 @@ def _independent_norm(loop, controller) -> tuple[float, bool]:
 
 @pytest.fixture(scope="module")
 def designs():
-    return {name: hinf.design(loop) for name, loop in CASES.loops.items()}
+    return {name: DESIGNER.run(loop) for name, loop in CASES.loops.items()}
 
 
 def test_the_case_set_has_the_classes_the_issue_asks_for():
@@ -80,18 +81,20 @@ def test_the_case_set_has_the_classes_the_issue_asks_for():
     assert {"dc_motor_delay", "fopdt", "sp_2_11_singular", "integrator"} <= names
 
 
+@pytest.mark.slow  # the designs of the whole case set, about 8 s, fall to the first case
 @pytest.mark.parametrize("name", sorted(CASES.loops))
 def test_certified_near_the_cited_optimum_and_true_to_an_independent_norm(designs, name):
     loop = CASES.loop(name)
     record = designs[name]
-    assert record.status == "certified", record.info.get("diagnosis")
+    assert record.status is Status.CERTIFIED, record.diagnosis
     optimum = loop.hinf.optimum
-    assert record.info["gamma"] <= optimum.value * 1.005, optimum.source
+    assert record.details["gamma"] <= optimum.value * 1.005, optimum.source
     norm, stable = _independent_norm(loop, record.controller)
     assert stable
-    assert record.info["gamma"] == pytest.approx(norm, rel=0.01)
+    assert record.details["gamma"] == pytest.approx(norm, rel=0.01)
 
 
+@pytest.mark.slow
 def test_the_stored_slycot_optima_are_the_peers():
     # SB10AD's own answer moves with the BLAS kernel: under OpenBLAS's Sandybridge kernel by
     # 4e-4 on the singular case and on joint 1, by 0.9 % on the dead-time motor (Padé(10) with

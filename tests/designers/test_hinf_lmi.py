@@ -1,4 +1,5 @@
-"""Tests of tuner.designers.hinf.lmi: the least γ of the projected LMIs, and reconstruction.
+"""Tests of the LMI route (tuner.designers.hinf.lmi, projected, reconstruction): the least γ of
+the projected LMIs, and the reconstruction by LMIs.
 
 References: the optima of problems/hinf/cases.toml with their sources there (Skogestad &
 Postlethwaite's Example 2.11; the seed paper's joint 1, SB10AD with its plant integrator moved
@@ -15,8 +16,12 @@ import pytest
 
 from tuner.designers.base import Stopwatch
 from tuner.designers.hinf import lmi
+from tuner.designers.hinf.generalized import mixed_sensitivity
+from tuner.designers.hinf.options import SynthesisOptions
+from tuner.designers.hinf.projected import Projected
+from tuner.designers.hinf.reconstruction import tight_states
 from tuner.designers.hinf.scaling import GammaGrid, Scaling, lqg_balancing
-from tuner.lti.statespace import hinf_norm, mixed_sensitivity
+from tuner.lti.statespace import hinf_norm
 from tuner.lti.tf import TF
 from tuner.spec.problem import load
 
@@ -30,6 +35,7 @@ JOINT_WT = TF(tuple(1.3 * np.polymul([1 / 20, 1], np.polymul([1 / 50, 1], [1 / 8
 
 
 OPTIMA = load(Path(__file__).resolve().parents[2] / "problems" / "hinf" / "cases.toml")
+OPTIONS = SynthesisOptions()
 
 
 def _optimum(name: str) -> float:
@@ -37,9 +43,9 @@ def _optimum(name: str) -> float:
 
 
 def _balanced(plant, frequency):
-    scaling = Scaling.of(plant, frequency)
+    scaling = Scaling.of(plant, OPTIONS, frequency)
     scaled = scaling.plant(plant)
-    return scaling, scaled, scaled.transformed(lqg_balancing(scaled))
+    return scaling, scaled, scaled.transformed(lqg_balancing(scaled, OPTIONS.lmi.regularisation))
 
 
 @pytest.mark.parametrize(
@@ -53,7 +59,7 @@ def _balanced(plant, frequency):
 def test_least_gamma_is_the_optimum_from_below(plant, case, order):
     optimum = _optimum(case)
     _, _, balanced = _balanced(plant, 13.0)
-    least = lmi._least_gamma(balanced, [], Stopwatch())
+    least = lmi.least_gamma(balanced, [], Stopwatch(), OPTIONS)
     # The S side is posed in its limit: on the modes the controller cannot rebuild exactly (none
     # on a stable plant with stable weights, the integrator on joint 1).
     assert least.data.filter.reduced and least.data.filter.order == order
@@ -69,7 +75,7 @@ def test_measured_states_leave_the_s_side():
         measured=("WS",),
     )  # fmt: skip
     _, _, balanced = _balanced(plant, 4.0)
-    data = lmi._Projected.of(balanced)
+    data = Projected.of(balanced, OPTIONS)
     assert data.filter.reduced and data.filter.order == 1
 
 
@@ -84,7 +90,7 @@ def test_measured_states_leave_the_s_side():
     ],
 )
 def test_tight_states_are_found_by_a_gap_not_a_threshold(sigma, tight):
-    assert lmi.tight_states(np.array(sigma)).tolist() == tight
+    assert tight_states(np.array(sigma), OPTIONS.lmi).tolist() == tight
 
 
 @pytest.mark.parametrize(
@@ -102,7 +108,7 @@ def test_the_reconstruction_by_lmis_alone_certifies_near_the_optimum(plant, freq
     def check(controller):
         return hinf_norm(plant.closed_loop(scaling.controller(controller)))[0]
 
-    outcome = lmi.solve(balanced, None, GammaGrid(), check, Stopwatch())
+    outcome = lmi.solve(balanced, None, GammaGrid.of(OPTIONS), check, Stopwatch(), OPTIONS)
     assert outcome.controller is not None, outcome.reason
     loop = plant.closed_loop(scaling.controller(outcome.controller))
     assert loop.is_stable()

@@ -15,9 +15,13 @@ import scipy.linalg as sla
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tuner.designers.hinf.generalized import mixed_sensitivity
+from tuner.designers.hinf.options import SynthesisOptions
 from tuner.designers.hinf.scaling import GammaGrid, Scaling, balance_pair, lqg_balancing
-from tuner.lti.statespace import StateSpace, hinf_norm, mixed_sensitivity
+from tuner.lti.statespace import StateSpace, hinf_norm
 from tuner.lti.tf import TF
+
+OPTIONS = SynthesisOptions()
 
 #: Skogestad & Postlethwaite's Example 2.11 with a W_T pole at 2000 rad/s.
 PLANT = mixed_sensitivity(
@@ -35,7 +39,7 @@ def _powers_of_2(x: np.ndarray) -> bool:
 
 @pytest.mark.parametrize("frequency", [None, 13.0, 0.02])
 def test_a_controller_mapped_back_reaches_the_same_norm(frequency):
-    scaling = Scaling.of(PLANT, frequency)
+    scaling = Scaling.of(PLANT, OPTIONS, frequency)
     scaled = scaling.plant(PLANT)
     assert _powers_of_2(scaling.frequency) and _powers_of_2(np.diag(scaling.T))
     assert _powers_of_2(scaling.u_scale) and _powers_of_2(scaling.y_scale)
@@ -54,7 +58,7 @@ def test_a_controller_mapped_back_reaches_the_same_norm(frequency):
 
 
 def test_the_frequency_puts_the_expected_crossover_near_one():
-    scaling = Scaling.of(PLANT, 13.0)
+    scaling = Scaling.of(PLANT, OPTIONS, 13.0)
     assert scaling.frequency == 16.0  # the power of 4 nearest 13
     scaled = scaling.plant(PLANT)
     # G'(s) = G(16 s): the scaled plant at 1 rad/s is the plant at 16 rad/s (up to the channel
@@ -68,7 +72,7 @@ def test_the_frequency_puts_the_expected_crossover_near_one():
 @given(st.floats(min_value=1e-8, max_value=1e8))
 @settings(max_examples=200, deadline=None)
 def test_grid_targets_are_above_and_close(gamma):
-    grid = GammaGrid()
+    grid = GammaGrid.of(OPTIONS)
     target = grid.above(gamma)
     step = 10.0 ** (1.0 / grid.points)
     assert gamma * (1 - 1e-12) <= target < gamma * step * (1 + 1e-12)
@@ -89,8 +93,8 @@ def test_balanced_pairs_and_lqg_coordinates():
     np.testing.assert_allclose(left, np.diag(np.diag(left)), atol=1e-9 * np.abs(left).max())
     # The H2 control and filter Riccati solutions of the LQG-balanced plant are equal and
     # diagonal (the filter's regularised: w reaches only W_S's state).
-    scaled = Scaling.of(PLANT, 13.0).plant(PLANT)
-    b = scaled.transformed(lqg_balancing(scaled)).blocks()
+    scaled = Scaling.of(PLANT, OPTIONS, 13.0).plant(PLANT)
+    b = scaled.transformed(lqg_balancing(scaled, OPTIONS.lmi.regularisation)).blocks()
     X = sla.solve_continuous_are(
         b["A"], b["B2"], b["C1"].T @ b["C1"] + 1e-8 * np.eye(5),
         b["D12"].T @ b["D12"] + 1e-8 * np.eye(1), s=b["C1"].T @ b["D12"],

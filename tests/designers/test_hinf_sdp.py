@@ -69,3 +69,12 @@ def test_infeasible_and_non_finite_problems_are_statuses():
     assert result.status == "infeasible" and result.x is None
     constraints, _ = _largest_eigenvalue_problem(np.full((2, 2), np.nan))
     assert sdp.solve(1, constraints, np.array([1.0])).status == "error"
+
+
+def test_clarabel_settings_reach_the_solver():
+    # One iteration cannot solve the eigenvalue problem: the solver stops at its limit.
+    M = np.diag([1.0, 2.0, 3.0])
+    constraints, cost = _largest_eigenvalue_problem(M)
+    result = sdp.solve(1, constraints, cost, clarabel_settings={"max_iter": 1})
+    assert result.status in ("stalled", "error") and result.iterations <= 1
+    assert sdp.solve(1, constraints, cost).status == "solved"

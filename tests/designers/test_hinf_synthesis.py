@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from tuner.designers.base import Status
-from tuner.designers.hinf import synthesize
-from tuner.designers.hinf.synthesis import ROUTES
+from tuner.designers.hinf.generalized import GeneralizedPlant, mixed_sensitivity
+from tuner.designers.hinf.synthesis import ROUTES, synthesize
 from tuner.errors import SpecError
-from tuner.lti.statespace import GeneralizedPlant, StateSpace, mixed_sensitivity
+from tuner.lti.statespace import StateSpace
 from tuner.lti.tf import TF
 
 SP_PLANT = TF((200.0,), tuple(np.polymul([10.0, 1.0], np.polymul([0.05, 1.0], [0.05, 1.0]))))

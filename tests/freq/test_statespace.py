@@ -1,37 +1,32 @@
-"""Tests of tuner.freq.statespace: realisations, generalized plants, H∞ norms, reduction.
+"""Tests of tuner.lti.statespace and tuner.lti.reduction: realisations, H∞ norms, Padé
+realisations, exact balancing, balanced reduction.
 
-References: python-control's ``augw`` (the mixed-sensitivity generalized plant it builds for
-``mixsyn``, run here); the resonance peak of ``1/(s^2 + 2 zeta s + 1)``,
-``1/(2 zeta sqrt(1 - zeta^2))`` (any control text, e.g. Ogata, *Modern Control Engineering*,
-eq. 7-20); the Hankel singular value 1/2 of ``1/(s + 1)`` (both Gramians are 1/2) and the
-balanced-truncation error bound ``||G - G_r||_inf <= 2 (sum of the discarded Hankel singular
-values)`` (Glover 1984, Int. J. Control 39); the diagonal Padé approximant's coefficients
-(Baker & Graves-Morris, *Padé Approximants*, 1996; as in ``tuner.spec.poly.pade`` and
-python-control's ``pade``), and an all-pass system's Hankel singular values, all 1 (Glover
-1984, section 6).
+References: the resonance peak of ``1/(s^2 + 2 zeta s + 1)``, ``1/(2 zeta sqrt(1 - zeta^2))`` (any
+control text, e.g. Ogata, *Modern Control Engineering*, eq. 7-20); the Hankel singular value 1/2
+of ``1/(s + 1)`` (both Gramians are 1/2) and the balanced-truncation error bound
+``||G - G_r||_inf <= 2 (sum of the discarded Hankel singular values)`` (Glover 1984, Int. J.
+Control 39); the diagonal Padé approximant's coefficients (Baker & Graves-Morris, *Padé
+Approximants*, 1996; as in ``tuner.lti.poly.pade`` and python-control's ``pade``), and an
+all-pass system's Hankel singular values, all 1 (Glover 1984, section 6); python-control's
+``hinfsyn`` test plant (``robust_test.py``) closed with SB10AD's controller.
 """
 
 from __future__ import annotations
-
-import warnings
 
 import control
 import numpy as np
 import pytest
 
+from tuner.designers.hinf.generalized import GeneralizedPlant, mixed_sensitivity
 from tuner.errors import SpecError
 from tuner.lti import poly
+from tuner.lti.reduction import balanced_reductions, hankel_singular_values, stable_split
 from tuner.lti.statespace import (
-    GeneralizedPlant,
     StateSpace,
-    balanced_reductions,
-    hankel_singular_values,
     hinf_norm,
-    measured_controller,
-    mixed_sensitivity,
     pade_realisation,
     realise,
-    stable_split,
+    series,
     system_balancing,
 )
 from tuner.lti.tf import TF
@@ -43,40 +38,6 @@ W = np.logspace(-3, 3, 13)
 
 def _tf(system: TF, w: np.ndarray) -> np.ndarray:
     return np.polyval(system.num, 1j * w) / np.polyval(system.den, 1j * w)
-
-
-def test_mixed_sensitivity_matches_python_control_augw():
-    ours = mixed_sensitivity(PLANT, WS, TF((1.0,), (1.0,)))
-    s = control.tf("s")
-    g = 200 / ((10 * s + 1) * (0.05 * s + 1) ** 2)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        theirs = control.augw(g, (s / 1.5 + 10) / (s + 1e-3), control.tf(1, 1))
-    expected = np.moveaxis(theirs(1j * W), -1, 0)
-    got = ours.system.response(W)
-    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
-
-
-def test_improper_wt_is_realised_with_the_plant():
-    plant = TF((0.825,), (0.05, 1.0, 0.0))  # K/(s (T s + 1)), an integrator
-    wt = TF(tuple(1.3 * np.polymul([1 / 20, 1], np.polymul([1 / 50, 1], [1 / 80, 1]))),
-            (1 / 120**2, 2 / 120, 1.0))  # fmt: skip
-    gp = mixed_sensitivity(plant, WS, None, wt)
-    # One copy of the plant's states: plant (2) + W_T's poles (2) + W_S (1).
-    assert gp.system.order == 5 and (gp.nz, gp.ny) == (2, 1)
-    got = gp.system.response(W)
-    np.testing.assert_allclose(got[:, 1, 1], _tf(wt, W) * _tf(plant, W), rtol=1e-9)
-    np.testing.assert_allclose(got[:, 0, 1], -_tf(WS, W) * _tf(plant, W), rtol=1e-9)
-    np.testing.assert_allclose(got[:, 2, 1], -_tf(plant, W), rtol=1e-9)
-
-
-def test_improper_weights_are_refused():
-    with pytest.raises(SpecError, match="W_T P is improper") as info:
-        mixed_sensitivity(TF((1.0,), (1.0, 1.0)), WS, None, TF((1.0, 1.0, 1.0), (1.0,)))
-    assert info.value.key == "WT"
-    with pytest.raises(SpecError, match="only W_T may be") as info:
-        mixed_sensitivity(PLANT, TF((1.0, 0.0), (1.0,)))
-    assert info.value.key == "WS"
 
 
 @pytest.mark.parametrize("zeta", [0.05, 0.2, 0.5])
@@ -149,37 +110,6 @@ def test_pade_realisation_is_the_approximant_balanced(delay, order):
     assert magnitudes.min() * delay > 1e-3 and magnitudes.max() * delay < 1e3
 
 
-def test_input_dynamics_are_in_series_with_the_plant():
-    lead = pade_realisation(0.1, 4)
-    gp = mixed_sensitivity(PLANT, WS, TF((0.1,), (1.0,)), input_dynamics=lead)
-    got = gp.system.response(W)
-    delayed = _tf(PLANT, W) * lead.response(W)[:, 0, 0]
-    np.testing.assert_allclose(got[:, 0, 1], -_tf(WS, W) * delayed, rtol=1e-9)
-    np.testing.assert_allclose(got[:, 2, 1], -delayed, rtol=1e-9)
-
-
-def test_measured_weight_states_and_the_loop_controller():
-    # An integral weight: its state joins y, and the loop controller from e holds the weight.
-    ws = TF((0.5, 2.0), (1.0, 0.0))
-    gp = mixed_sensitivity(PLANT, ws, TF((0.1,), (1.0,)), measured=("WS",))
-    assert gp.ny == 2
-    rng = np.random.default_rng(5)
-    controller = StateSpace(-np.diag([1.0, 3.0]), rng.standard_normal((2, 2)),
-                            rng.standard_normal((1, 2)), rng.standard_normal((1, 2)))  # fmt: skip
-    loop_controller = measured_controller(controller, ws, None, ("WS",))
-    # The same closed loop w -> z: through the generalized plant with y = [e; x_S], and through
-    # a plain one (no measured states) with the assembled controller, off the axis mode.
-    plain = mixed_sensitivity(PLANT, ws, TF((0.1,), (1.0,)))
-    w = np.logspace(-2, 2, 9)
-    np.testing.assert_allclose(
-        gp.closed_loop(controller).response(w),
-        plain.closed_loop(loop_controller).response(w),
-        rtol=1e-8,
-    )
-    with pytest.raises(SpecError, match="only the states of W_S and W_U"):
-        mixed_sensitivity(PLANT, ws, None, measured=("WT",))
-
-
 def test_system_balancing_is_exact_and_evens_the_realisation():
     # The controllable canonical form of Example 2.11's plant with a W_T pole at 2000 rad/s
     # spans 1 to 1.6e7 (tuner.designers.hinf.scaling).
@@ -198,3 +128,11 @@ def test_system_balancing_is_exact_and_evens_the_realisation():
         return nonzero.max() / nonzero.min()
 
     assert spread(balanced.system.A) < spread(gp.system.A) / 1e3
+
+
+def test_series_is_the_product_of_the_responses():
+    first, second = realise(TF((1.0, 2.0), (1.0, 5.0))), realise(TF((3.0,), (1.0, 0.5, 4.0)))
+    both = series(first, second)
+    assert both.order == 3
+    expected = _tf(TF((1.0, 2.0), (1.0, 5.0)), W) * _tf(TF((3.0,), (1.0, 0.5, 4.0)), W)
+    np.testing.assert_allclose(both.response(W)[:, 0, 0], expected, rtol=1e-9)

@@ -1,12 +1,18 @@
 """H∞ designer: γ-optimal full-order mixed-sensitivity synthesis, checked independently.
 
 This module holds the designer's contract only (imported by the registry without the solvers):
-- :mod:`~tuner.designers.hinf.options`: its options;
-- :mod:`~tuner.designers.hinf.loop`: the designer of a loop (weights, synthesis plant, dead time,
-  weights with poles on the axis, reduction, certificate, record);
+
+- :mod:`~tuner.designers.hinf.options`: its options, every tunable of synthesis among them;
+- :mod:`~tuner.designers.hinf.designer`: the designer of a loop (synthesis, the Padé order
+  checked on the exact delay, reduction, certificate, record);
+- :mod:`~tuner.designers.hinf.plant`: the synthesis plant of a loop (weights, bandwidth,
+  measured weights, dead time);
+- :mod:`~tuner.designers.hinf.generalized`: generalized plants, the mixed-sensitivity one;
 - :mod:`~tuner.designers.hinf.synthesis`: synthesis of a generalized plant, two routes judged by
   one independent closed-loop check;
-- :mod:`~tuner.designers.hinf.lmi`: the LMI route (Gahinet & Apkarian 1994), the default;
+- :mod:`~tuner.designers.hinf.lmi`: the LMI route (Gahinet & Apkarian 1994), the default, on
+  the data of :mod:`~tuner.designers.hinf.projected`, with the reconstruction by LMIs of
+  :mod:`~tuner.designers.hinf.reconstruction`;
 - :mod:`~tuner.designers.hinf.riccati`: the Riccati route (γ-iteration, central controller);
 - :mod:`~tuner.designers.hinf.scaling`: the plant's scaling and the γ grid both routes use;
 - :mod:`~tuner.designers.hinf.sdp`: LMIs as Clarabel problems.
@@ -64,7 +70,7 @@ class Hinf(Designer):
 
     def design(self, loop: Loop, options: HinfOptions) -> Design:
         """Mixed-sensitivity synthesis for ``loop``'s weights (``docs/methods.md``)."""
-        from tuner.designers.hinf import loop as designer  # the solvers: imported when designing
+        from tuner.designers.hinf import designer  # the solvers: imported when designing
 
         return designer.design(self, loop, options)
 

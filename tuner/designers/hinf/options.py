@@ -39,6 +39,10 @@ class LMIOptions(Options):
     order_tight: float = option(1e-3, help="... and under this times the largest")
     clarabel: dict[str, Any] = option({"max_iter": 200}, help="Clarabel settings of every H∞ SDP")
 
+    def __post_init__(self) -> None:
+        require(bool(self.bounds) and all(b > 0 for b in self.bounds), "bounds > 0", "bounds",
+                self.bounds)  # fmt: skip
+
 
 @dataclass(frozen=True)
 class RiccatiOptions(Options):
@@ -69,6 +73,9 @@ class RiccatiOptions(Options):
     accept: float = option(
         1e-6, help="a central controller is accepted when its norm is at most γ_r (1 + this)"
     )
+
+    def __post_init__(self) -> None:
+        require(self.range >= 1, "range >= 1", "range", self.range)
 
 
 @dataclass(frozen=True)
@@ -101,6 +108,8 @@ class SynthesisOptions(Options):
     def __post_init__(self) -> None:
         require(bool(self.margins) and all(m > 0 for m in self.margins), "margins > 0",
                 "margins", self.margins)  # fmt: skip
+        require(self.gamma_grid >= 1, "gamma_grid >= 1", "gamma_grid", self.gamma_grid)
+        require(self.gamma_minimum > 0, "gamma_minimum > 0", "gamma_minimum", self.gamma_minimum)
 
 
 @dataclass(frozen=True)
@@ -118,6 +127,11 @@ class WeightOptions(Options):
         (1e-6, 1e7, 1301), help="grid (low, high rad/s, points) of the weights' crossings of 1"
     )
 
+    def __post_init__(self) -> None:
+        low, high, points = self.bandwidth_grid
+        require(0 < low < high and points >= 2, "0 < low < high, points >= 2", "bandwidth_grid",
+                self.bandwidth_grid)  # fmt: skip
+
 
 @dataclass(frozen=True)
 class PadeOptions(Options):
@@ -133,6 +147,9 @@ class PadeOptions(Options):
         2e-3, help="kept when the norm on the exact delay agrees within this; else the order "
         "doubles",
     )  # fmt: skip
+
+    def __post_init__(self) -> None:
+        require(self.max_order >= 1, "max_order >= 1", "max_order", self.max_order)
 
 
 def _plant(value: object) -> str | dict[str, float]:

@@ -42,14 +42,15 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-from tuner import settings
 from tuner.designers.base import Stopwatch
+from tuner.designers.hinf.generalized import GeneralizedPlant
+from tuner.designers.hinf.options import RiccatiOptions, SynthesisOptions
 from tuner.designers.hinf.scaling import GammaGrid, Outcome
-from tuner.lti.statespace import GeneralizedPlant, StateSpace
+from tuner.lti.statespace import StateSpace
 
 
 @dataclass(frozen=True)
-class _Normalised:
+class Normalised:
     """The plant with ``D12 = [0; I]`` and ``D21 = [0 I]``; the controller of the original is
     ``u_map K y_map`` (``u = u_map u'``, ``y' = y_map y``)."""
 
@@ -83,12 +84,12 @@ def _orthogonal_completion(U: np.ndarray) -> np.ndarray:
     return np.hstack([Q[:, k:m], U])
 
 
-def _normalise(plant: GeneralizedPlant) -> _Normalised | None:
-    """The normalised plant, or None when D12 or D21 is rank deficient."""
+def _normalise(plant: GeneralizedPlant, rtol: float) -> Normalised | None:
+    """The normalised plant, or None when D12 or D21 is rank deficient (a singular value below
+    ``rtol`` times the largest)."""
     b = plant.blocks()
     U12, s12, V12t = np.linalg.svd(b["D12"], full_matrices=False)
     U21, s21, V21t = np.linalg.svd(b["D21"], full_matrices=False)
-    rtol = settings.HINF_RANK_RTOL
     if s12.size == 0 or s21.size == 0:
         return None
     if s12.min() <= rtol * max(1.0, s12.max()) or s21.min() <= rtol * max(1.0, s21.max()):
@@ -97,29 +98,29 @@ def _normalise(plant: GeneralizedPlant) -> _Normalised | None:
     Phi = _orthogonal_completion(V21t.T)  # w = Phi w'
     u_map = V12t.T / s12
     y_map = (U21 / s21).T
-    return _Normalised(
+    return Normalised(
         b["A"], b["B1"] @ Phi, b["B2"] @ u_map, Theta.T @ b["C1"], y_map @ b["C2"],
         Theta.T @ b["D11"] @ Phi, u_map, y_map,
     )  # fmt: skip
 
 
-def _near_axis(eigenvalues: np.ndarray) -> np.ndarray:
-    """Which eigenvalues lie on or near the imaginary axis
-    (``|Re λ| <= settings.HINF_AXIS_BAND max(1, |λ|)``)."""
-    band = settings.HINF_AXIS_BAND
+def _near_axis(eigenvalues: np.ndarray, band: float) -> np.ndarray:
+    """Which eigenvalues lie on or near the imaginary axis (``|Re λ| <= band max(1, |λ|)``, the
+    option ``synthesis.axis_band``)."""
     return np.abs(eigenvalues.real) <= band * np.maximum(1.0, np.abs(eigenvalues))
 
 
-def _regularised(
-    plant: GeneralizedPlant, everywhere: bool, axis: float = settings.HINF_RICCATI_AXIS_EPSILON[0]
-) -> GeneralizedPlant:
+def regularised(
+    plant: GeneralizedPlant, options: SynthesisOptions, *, everywhere: bool,
+    axis: float | None = None,
+) -> GeneralizedPlant:  # fmt: skip
     """The plant made regular by small extra channels.
 
     Targeted (``everywhere`` false): a disturbance on each mode on or near the imaginary axis that
     w does not reach (P21 has an invariant zero there: a plant integrator in an S/KS problem)
-    and a penalty on each such mode that z does not see (P12's), of ``axis`` times the size of
-    the block they join; a penalty on
-    u where D12 is rank deficient and noise on y where D21 is (``settings.HINF_RICCATI_EPSILON``).
+    and a penalty on each such mode that z does not see (P12's), of ``axis`` (None: the first of
+    the option ``riccati.axis_epsilon``) times the size of the block they join; a penalty on u
+    where D12 is rank deficient and noise on y where D21 is (``riccati.epsilon``).
     The disturbance sets how fast the controller's estimate of that mode converges (no
     performance channel does): too small a one leaves a closed-loop pole at -1e-8 rad/s on a
     pure integrator. The closed loop's dynamics are the plant's, so whatever stabilises the
@@ -127,21 +128,23 @@ def _regularised(
     y (a zero of P12 or P21 on the axis that is not a mode)."""
     b = plant.blocks()
     n, nw, nu, nz, ny = plant.system.order, plant.nw, plant.nu, plant.nz, plant.ny
-    eps = settings.HINF_RICCATI_EPSILON
+    eps = options.riccati.epsilon
 
     def size(*blocks: np.ndarray) -> float:
         return max((float(np.abs(M).max(initial=0.0)) for M in blocks), default=0.0) or 1.0
 
     def deficient(M: np.ndarray, rank: int) -> bool:
         singular = np.linalg.svd(M, compute_uv=False)
-        return singular.size < rank or singular[rank - 1] <= settings.HINF_RANK_RTOL * max(
+        return singular.size < rank or singular[rank - 1] <= options.rank_rtol * max(
             1.0, singular[0]
         )
 
     if everywhere:
         disturbed = penalised = eps * np.eye(n)
     else:
-        unreached, unseen = _axis_directions(b)
+        unreached, unseen = _axis_directions(b, options)
+        if axis is None:
+            axis = options.riccati.axis_epsilon[0]
         disturbed, penalised = axis * unreached, axis * unseen.T
     penalise_u = everywhere or deficient(b["D12"], nu)
     noise_y = everywhere or deficient(b["D21"], ny)
@@ -167,20 +170,24 @@ def _regularised(
     return GeneralizedPlant(StateSpace(b["A"], B, C, D), B1.shape[1], nu, C1.shape[0], ny)
 
 
-def _axis_directions(b: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+def _axis_directions(
+    b: dict[str, np.ndarray], options: SynthesisOptions
+) -> tuple[np.ndarray, np.ndarray]:
     """Real directions for the modes on or near the axis that w does not reach (columns: left
     eigenvectors, so a disturbance along them reaches the mode) and that z does not see
-    (columns: right eigenvectors), by PBH tests on the modes of :func:`_near_axis`."""
+    (columns: right eigenvectors), by PBH tests (``riccati.reach``) on the modes of
+    :func:`_near_axis`."""
     A = b["A"]
     found: dict[str, list[np.ndarray]] = {"w": [], "z": []}
     for key, M, side in (("w", A.T, b["B1"].T), ("z", A, b["C1"])):
         eigenvalues, V = np.linalg.eig(M)
         scale = max(float(np.abs(side).max(initial=0.0)), np.finfo(float).tiny)
-        for p, v, near in zip(eigenvalues, V.T, _near_axis(eigenvalues), strict=True):
+        near_axis = _near_axis(eigenvalues, options.axis_band)
+        for p, v, near in zip(eigenvalues, V.T, near_axis, strict=True):
             if not near or p.imag < 0:
                 continue
             v = v / np.linalg.norm(v)
-            if np.linalg.norm(side @ v) <= settings.HINF_RICCATI_REACH * scale:
+            if np.linalg.norm(side @ v) <= options.riccati.reach * scale:
                 found[key] += [v.real] + ([v.imag] if p.imag > 0 else [])
     n = A.shape[0]
     return tuple(np.column_stack(found[k]) if found[k] else np.zeros((n, 0)) for k in ("w", "z"))  # type: ignore[return-value]
@@ -189,43 +196,45 @@ def _axis_directions(b: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
 @dataclass(frozen=True)
 class Posed:
     """The plant the Riccati equations are posed on: ``regularisation`` ``none``,
-    ``targeted`` (:func:`_regularised` where needed) or ``everywhere``."""
+    ``targeted`` (:func:`regularised` where needed) or ``everywhere``."""
 
     regularisation: str
-    normalised: _Normalised
+    normalised: Normalised
 
 
-def posings(plant: GeneralizedPlant) -> list[Posed]:
+def posings(plant: GeneralizedPlant, options: SynthesisOptions) -> list[Posed]:
     """The plants to pose the Riccati equations on: the plant itself when it is regular as far as
     cheap tests tell (D12, D21 of full rank, no mode near the axis); otherwise the targeted
     regularisations, the largest disturbance first (the fastest estimate of a hidden mode), then
     regularisation everywhere (a zero of P12 or P21 on the axis that is not a mode)."""
-    plain = _normalise(plant)
-    if plain is not None and not np.any(_near_axis(np.linalg.eigvals(plant.blocks()["A"]))):
+    rtol, band = options.rank_rtol, options.axis_band
+    plain = _normalise(plant, rtol)
+    if plain is not None and not np.any(_near_axis(np.linalg.eigvals(plant.blocks()["A"]), band)):
         return [Posed("none", plain)]
     found = []
-    for axis in settings.HINF_RICCATI_AXIS_EPSILON:
-        posed = _normalise(_regularised(plant, False, axis))
+    for axis in options.riccati.axis_epsilon:
+        posed = _normalise(regularised(plant, options, everywhere=False, axis=axis), rtol)
         if posed is not None:
             found.append(Posed(f"targeted ({axis:g})", posed))
-    posed = _normalise(_regularised(plant, True))
+    posed = _normalise(regularised(plant, options, everywhere=True), rtol)
     if posed is not None:
         found.append(Posed("everywhere", posed))
     return found
 
 
-def central_controller(posed: Posed, gamma: float) -> StateSpace | str:
+def central_controller(posed: Posed, gamma: float, options: RiccatiOptions) -> StateSpace | str:
     """The central controller at γ, or why the Riccati test refuses γ."""
-    solution = _feasible(posed.normalised, gamma)
+    solution = _feasible(posed.normalised, gamma, options)
     return _central(posed.normalised, solution) if isinstance(solution, _Solution) else solution
 
 
-def _stabilising(
-    A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, S: np.ndarray
-) -> tuple[np.ndarray, np.ndarray] | None:
+def stabilising(
+    A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, S: np.ndarray,
+    options: RiccatiOptions,
+) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
     """The stabilising solution X of ``A'X + XA - (XB + S) R^-1 (B'X + S') + Q = 0`` and its gain
     ``F = -R^-1 (B'X + S')``, or None when the Hamiltonian has eigenvalues on (or too near) the
-    axis or X is not well determined (``settings.HINF_RICCATI_AXIS``, ``HINF_RICCATI_COND``)."""
+    axis or X is not well determined (``options.axis``, ``frequency_floor``, ``cond``)."""
     n = A.shape[0]
     if n == 0:
         return np.zeros((0, 0)), np.zeros((R.shape[0], 0))
@@ -234,7 +243,7 @@ def _stabilising(
     H = np.block([[Ax, -B @ Ri @ B.T], [-(Q - S @ Ri @ S.T), -Ax.T]])
     if not np.all(np.isfinite(H)):
         return None
-    axis, floor = settings.HINF_RICCATI_AXIS, settings.HINF_RICCATI_FREQUENCY_FLOOR
+    axis, floor = options.axis, options.frequency_floor
 
     def clear_left(re: float, im: float) -> bool:
         return re < -axis * max(math.hypot(re, im), floor)
@@ -246,7 +255,7 @@ def _stabilising(
     if stable != n:  # eigenvalues on or too near the axis: no stabilising solution
         return None
     U11, U21 = U[:n, :n], U[n:, :n]
-    if np.linalg.cond(U11) > settings.HINF_RICCATI_COND:
+    if np.linalg.cond(U11) > options.cond:
         return None
     X = np.linalg.solve(U11.T, U21.T).T
     X = 0.5 * (X + X.T)
@@ -264,15 +273,16 @@ class _Solution:
     L: np.ndarray
 
 
-def _feasible(p: _Normalised, gamma: float) -> _Solution | str:
-    """The solutions at γ, or the condition that fails (with the margins of the module)."""
+def _feasible(p: Normalised, gamma: float, options: RiccatiOptions) -> _Solution | str:
+    """The solutions at γ, or the condition that fails (with the margins of the module,
+    ``options.margin``)."""
     m1, m2, p1, p2 = p.sizes
     D1111, D1112, D1121, _ = p.parts()
     limit = max(
         np.linalg.norm(np.hstack([D1111, D1112]), 2) if p1 > m2 else 0.0,
         np.linalg.norm(np.vstack([D1111, D1121]), 2) if m1 > p2 else 0.0,
     )
-    if gamma <= limit * (1.0 + settings.HINF_RICCATI_MARGIN):
+    if gamma <= limit * (1.0 + options.margin):
         return "γ below the feedthrough bound"
     g2 = gamma**2
     D1_ = np.hstack([p.D11, np.vstack([np.zeros((p1 - m2, m2)), np.eye(m2)])])
@@ -283,25 +293,25 @@ def _feasible(p: _Normalised, gamma: float) -> _Solution | str:
     Rt[:p1, :p1] -= g2 * np.eye(p1)
     B = np.hstack([p.B1, p.B2])
     C = np.vstack([p.C1, p.C2])
-    control = _stabilising(p.A, B, p.C1.T @ p.C1, R, p.C1.T @ D1_)
+    control = stabilising(p.A, B, p.C1.T @ p.C1, R, p.C1.T @ D1_, options)
     if control is None:
         return "no stabilising control Riccati solution"
-    filter_ = _stabilising(p.A.T, C.T, p.B1 @ p.B1.T, Rt, p.B1 @ D_1.T)
+    filter_ = stabilising(p.A.T, C.T, p.B1 @ p.B1.T, Rt, p.B1 @ D_1.T, options)
     if filter_ is None:
         return "no stabilising filter Riccati solution"
     (X, F), (Y, Lt) = control, filter_
     for name, M in (("X", X), ("Y", Y)):
-        if np.linalg.eigvalsh(M).min(initial=0.0) < -settings.HINF_RICCATI_MARGIN * max(
+        if np.linalg.eigvalsh(M).min(initial=0.0) < -options.margin * max(
             1.0, float(np.abs(M).max(initial=0.0))
         ):
             return f"{name} is not positive semidefinite"
     rho = float(np.abs(np.linalg.eigvals(X @ Y)).max(initial=0.0))
-    if rho >= g2 * (1.0 - settings.HINF_RICCATI_MARGIN):
+    if rho >= g2 * (1.0 - options.margin):
         return "the spectral radius of X Y reaches γ^2"
     return _Solution(gamma, X, Y, F, Lt.T)
 
 
-def _central(p: _Normalised, s: _Solution) -> StateSpace:
+def _central(p: Normalised, s: _Solution) -> StateSpace:
     """The central controller at ``s.gamma`` (Zhou, Doyle & Glover 1996, Theorem 17.1, Q = 0),
     for the original u and y."""
     m1, m2, p1, p2 = p.sizes
@@ -331,19 +341,20 @@ def _central(p: _Normalised, s: _Solution) -> StateSpace:
     return StateSpace(Ah, B1h @ p.y_map, p.u_map @ C1h, p.u_map @ D11h @ p.y_map)
 
 
-def _least_feasible(
-    p: _Normalised, grid: GammaGrid, guess: float, attempts: list[dict[str, Any]]
-) -> int | None:
+def least_feasible(
+    p: Normalised, grid: GammaGrid, guess: float, attempts: list[dict[str, Any]],
+    options: RiccatiOptions,
+) -> int | None:  # fmt: skip
     """The index of the least feasible point of the γ grid (None if none within
-    ``settings.HINF_RICCATI_RANGE`` decades above ``guess``): a bracket by doubling steps from
-    the guess, then bisection over the integers."""
+    ``options.range`` decades above ``guess``): a bracket by doubling steps from the guess, then
+    bisection over the integers."""
 
     def feasible(index: int) -> bool:
-        return isinstance(_feasible(p, grid.value(index)), _Solution)
+        return isinstance(_feasible(p, grid.value(index), options), _Solution)
 
     start = grid.index(guess)
-    top = start + settings.HINF_RICCATI_RANGE * grid.points
-    bottom = grid.index(settings.HINF_GAMMA_MINIMUM)
+    top = start + options.range * grid.points
+    bottom = grid.index(grid.minimum)
     step = 1
     if feasible(start):
         hi = start
@@ -377,19 +388,19 @@ def solve(
     check: Callable[[StateSpace], float],
     watch: Stopwatch,
     guess: float,
-    margins: tuple[float, ...] = settings.HINF_MARGINS,
+    options: SynthesisOptions,
 ) -> Outcome:
     """γ-iteration on ``plant`` (scaled, D22 = 0; regularised when it is not regular, on the
     posing of :func:`posings` with the least feasible γ), then the central controller at grid
-    points above it until ``check`` accepts one (its norm on the true plant at most
-    ``γ_r (1 + settings.HINF_RICCATI_ACCEPT)``).
+    points ``options.margins`` above it until ``check`` accepts one (its norm on the true plant
+    at most ``γ_r (1 + options.riccati.accept)``).
 
     ``guess`` starts the search (the LMI route's γ*, when it has one)."""
     attempts: list[dict[str, Any]] = []
     found = posed = None
     with watch.stage("riccati"):
-        for candidate in posings(plant):
-            index = _least_feasible(candidate.normalised, grid, guess, attempts)
+        for candidate in posings(plant, options):
+            index = least_feasible(candidate.normalised, grid, guess, attempts, options.riccati)
             if index is not None and (found is None or index < found):
                 found, posed = index, candidate
     if found is None or posed is None:
@@ -398,10 +409,10 @@ def solve(
     attempts.append(
         {"riccati": "least feasible", "gamma": gamma_lower, "regularisation": posed.regularisation}
     )
-    for margin in margins:
+    for margin in options.margins:
         gamma_r = grid.above(gamma_lower * (1.0 + margin))
         with watch.stage("riccati"):
-            controller = central_controller(posed, gamma_r)
+            controller = central_controller(posed, gamma_r, options.riccati)
         attempt: dict[str, Any] = {"margin": margin, "gamma_target": gamma_r}
         attempts.append(attempt)
         if isinstance(controller, str):
@@ -410,7 +421,7 @@ def solve(
         with watch.stage("check"):
             achieved = check(controller)
         attempt.update(gamma=achieved, order=controller.order)
-        if achieved <= gamma_r * (1.0 + settings.HINF_RICCATI_ACCEPT):
+        if achieved <= gamma_r * (1.0 + options.riccati.accept):
             return Outcome(controller, achieved, gamma_lower, gamma_r, None, attempts)
     return Outcome(
         None, math.inf, gamma_lower, math.nan, "no central controller passed the check", attempts

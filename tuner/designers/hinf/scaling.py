@@ -6,7 +6,7 @@ entries from 1 to 1.6e7), and every rank, Riccati and interior-point test downst
 against the largest entry. Before synthesis the plant is brought to
 
 - **states** balanced with their inputs and outputs
-  (:func:`tuner.freq.statespace.system_balancing`: powers of 2, so exact), then
+  (:func:`tuner.lti.statespace.system_balancing`: powers of 2, so exact), then
 - **frequency** scaled, ``s = ω0 s'`` with ω0 a power of 4 near the geometric mean of the
   plant's pole magnitudes, so that the loop's crossover sits near 1 rad/s; and
 - **control inputs and measurements** scaled to the size of the performance channels (u and y
@@ -16,8 +16,8 @@ against the largest entry. Before synthesis the plant is brought to
 :meth:`Scaling.controller` maps a controller of the scaled plant back. Every scaling factor is
 a power of 2, so that scaling itself adds no rounding.
 
-The γ grid. Reconstruction targets are points of a fixed logarithmic grid (``10^(k/N)``, ``N =
-settings.HINF_GAMMA_GRID``), not numbers derived from the solver's last digits: a target
+The γ grid. Reconstruction targets are points of a fixed logarithmic grid (``10^(k/N)``, N the
+option ``synthesis.gamma_grid``), not numbers derived from the solver's last digits: a target
 computed as ``γ* (1 + margin)`` moves whenever γ* moves by 1e-12, and the SDP or Riccati
 equation solved there with it; the first grid point above it moves only when γ* crosses a grid
 point, one chance in about ``1e-12 N / ln 10 / margin`` per run.
@@ -32,19 +32,21 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-from tuner import settings
-from tuner.lti.statespace import GeneralizedPlant, StateSpace, system_balancing
+from tuner.designers.hinf.generalized import GeneralizedPlant
+from tuner.designers.hinf.options import SynthesisOptions
+from tuner.lti.statespace import StateSpace, system_balancing
 
 
 def _power_of_2(x: np.ndarray | float) -> np.ndarray:
     return np.exp2(np.round(np.log2(x)))
 
 
-def _frequency(A: np.ndarray) -> float:
-    """A power of 4 near the geometric mean of A's non-zero eigenvalue magnitudes (1 without)."""
+def _frequency(A: np.ndarray, rank_rtol: float) -> float:
+    """A power of 4 near the geometric mean of A's non-zero eigenvalue magnitudes (1 without;
+    zero below ``rank_rtol`` times the largest)."""
     magnitudes = np.abs(np.linalg.eigvals(A)) if A.size else np.zeros(0)
     scale = float(magnitudes.max(initial=0.0))
-    magnitudes = magnitudes[magnitudes > settings.HINF_RANK_RTOL * scale]
+    magnitudes = magnitudes[magnitudes > rank_rtol * scale]
     if magnitudes.size == 0:
         return 1.0
     return float(4.0 ** np.round(np.mean(np.log(magnitudes)) / np.log(4.0)))
@@ -65,10 +67,13 @@ class Scaling:
     T: np.ndarray
 
     @classmethod
-    def of(cls, plant: GeneralizedPlant, frequency: float | None = None) -> Scaling:
+    def of(
+        cls, plant: GeneralizedPlant, options: SynthesisOptions, frequency: float | None = None
+    ) -> Scaling:
         """The scaling of ``plant`` (D22 = 0 expected: it is not scaled). ``frequency`` is where
         the loop's crossover is expected (rad/s; the power of 4 nearest it is taken); without it,
-        the geometric mean of the plant's pole magnitudes stands in."""
+        the geometric mean of the plant's pole magnitudes stands in (those above
+        ``options.rank_rtol`` times the largest)."""
         b = plant.blocks()
         n = plant.system.order
         T = system_balancing(plant.system) if n else np.zeros((0, 0))
@@ -83,7 +88,7 @@ class Scaling:
         if frequency is not None and frequency > 0 and math.isfinite(frequency):
             omega = float(4.0 ** np.round(math.log(frequency) / math.log(4.0)))
         else:
-            omega = _frequency(b["A"])
+            omega = _frequency(b["A"], options.rank_rtol)
         return cls(omega, u_scale, y_scale, T)
 
     def plant(self, plant: GeneralizedPlant) -> GeneralizedPlant:
@@ -115,21 +120,27 @@ class Scaling:
 
 @dataclass(frozen=True)
 class GammaGrid:
-    """The points ``10^(k / points)`` (``points`` per decade)."""
+    """The points ``10^(k / points)`` (``points`` per decade) from ``minimum`` up."""
 
-    points: int = settings.HINF_GAMMA_GRID
+    points: int
+    minimum: float
+
+    @classmethod
+    def of(cls, options: SynthesisOptions) -> GammaGrid:
+        """The grid of the options ``gamma_grid`` and ``gamma_minimum``."""
+        return cls(options.gamma_grid, options.gamma_minimum)
 
     def index(self, gamma: float) -> int:
         """The index of the first grid point at or above ``gamma`` (> 0)."""
         return math.ceil(math.log10(gamma) * self.points - 1e-9)
 
     def value(self, index: int) -> float:
+        """The grid point of ``index``."""
         return 10.0 ** (index / self.points)
 
     def above(self, gamma: float) -> float:
         """The first grid point at or above ``gamma`` (the grid's floor for ``gamma <= 0``)."""
-        floor = settings.HINF_GAMMA_MINIMUM
-        return self.value(self.index(max(gamma, floor)))
+        return self.value(self.index(max(gamma, self.minimum)))
 
 
 def balance_pair(R: np.ndarray, S: np.ndarray) -> np.ndarray:
@@ -141,13 +152,13 @@ def balance_pair(R: np.ndarray, S: np.ndarray) -> np.ndarray:
     return L @ U * w**-0.25
 
 
-def lqg_balancing(plant: GeneralizedPlant) -> np.ndarray:
+def lqg_balancing(plant: GeneralizedPlant, reg: float) -> np.ndarray:
     """``x = T x_new`` making the H2 control and filter Riccati solutions equal and diagonal
-    (regularised when D12 or D21 is rank deficient; Jonckheere & Silverman 1983); the identity
-    where they do not exist. Puts the LMI route's R and S on one scale."""
+    (regularised by ``reg``, the option ``synthesis.lmi.regularisation``, for D12 or D21 of
+    deficient rank; Jonckheere & Silverman 1983); the identity where they do not exist. Puts the
+    LMI route's R and S on one scale."""
     b = plant.blocks()
     n = plant.system.order
-    reg = settings.HINF_RICCATI_REGULARISATION
     try:
         Rc = b["D12"].T @ b["D12"]
         Rc = Rc + reg * max(1.0, np.abs(Rc).max()) * np.eye(Rc.shape[0])

@@ -17,14 +17,15 @@ from __future__ import annotations
 
 import contextlib
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
+from typing import Any
 
 import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from tuner import settings
 from tuner.designers.base import Stopwatch
 
 
@@ -103,14 +104,17 @@ def solve(
     constraints: list[Constraint],
     cost: np.ndarray,
     norm_bound: slice | None = None,
+    *,
     watch: Stopwatch | None = None,
+    clarabel_settings: Mapping[str, Any] | None = None,
 ) -> Result:
     """Minimise ``cost @ x`` over x (``size`` entries) subject to the LMIs and, with
     ``norm_bound``, ``||x[norm_bound]||_2 <= x[-1]``.
 
-    Clarabel's options are ``settings.HINF_CLARABEL``; its setup and solve are timed in
-    ``watch``'s stage ``clarabel`` (inside the caller's own stages). Non-finite data is a
-    breakdown (``error``), not an exception.
+    ``clarabel_settings`` are set on Clarabel's defaults (the designer's are
+    :attr:`~tuner.designers.hinf.options.LMIOptions.clarabel`; None keeps Clarabel's own); its
+    setup and solve are timed in ``watch``'s stage ``clarabel`` (inside the caller's own
+    stages). Non-finite data is a breakdown (``error``), not an exception.
     """
     rows, rhs, cones = [], [], []
     for lmi, sign in constraints:
@@ -131,7 +135,7 @@ def solve(
         return Result("error", None)
     options = clarabel.DefaultSettings()
     options.verbose = False
-    for key, value in settings.HINF_CLARABEL.items():
+    for key, value in (clarabel_settings or {}).items():
         setattr(options, key, value)
     with watch.stage("clarabel") if watch is not None else contextlib.nullcontext():
         solver = clarabel.DefaultSolver(

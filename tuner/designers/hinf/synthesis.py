@@ -6,9 +6,10 @@ assumption, so singular problems and plant integrators are solved as they stand)
 Riccati route (:mod:`~tuner.designers.hinf.riccati`: a γ-iteration of its own, exact on regular
 problems), and judges every controller either proposes by the same test, on the unscaled
 plant: the closed loop's poles and its H∞ norm by the Hamiltonian test of
-:mod:`tuner.freq.statespace`, code that shares nothing with either route. The LMI route's
-controller is returned unless the Riccati route's achieves a norm lower by more than
-``settings.HINF_ROUTE_RTOL``; ``route`` says which. Both routes are deterministic to the
+:mod:`tuner.lti.statespace`, code that shares nothing with either route. The LMI route's
+controller is returned unless the Riccati route's achieves a norm lower by more than the option
+``route_rtol``; ``route`` says which. Every tunable is a field of
+:class:`~tuner.designers.hinf.options.SynthesisOptions`. Both routes are deterministic to the
 problem's conditioning (targets on the γ grid, controllers in closed form), so the comparison
 is of two numbers that do not move with the BLAS kernel, and a margin keeps near ties with the
 default.
@@ -19,6 +20,7 @@ A D22 != 0 is removed before synthesis (``y0 = y - D22 u``) and put back into th
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,9 +29,11 @@ import numpy as np
 from tuner import settings
 from tuner.designers.base import Status, Stopwatch
 from tuner.designers.hinf import lmi, riccati
+from tuner.designers.hinf.generalized import GeneralizedPlant
+from tuner.designers.hinf.options import SynthesisOptions
 from tuner.designers.hinf.scaling import GammaGrid, Outcome, Scaling, lqg_balancing
 from tuner.errors import SpecError
-from tuner.lti.statespace import GeneralizedPlant, StateSpace, hinf_norm, system_balancing
+from tuner.lti.statespace import StateSpace, hinf_norm, system_balancing
 
 #: The routes :func:`synthesize` runs, in order of preference.
 ROUTES = ("lmi", "riccati")
@@ -73,10 +77,10 @@ class Synthesis:
     timings: dict[str, float] = field(default_factory=dict)
 
 
-def unstabilisable_modes(plant: GeneralizedPlant) -> list[str]:
+def unstabilisable_modes(plant: GeneralizedPlant, rank_rtol: float) -> list[str]:
     """The modes with ``Re >= 0`` that u cannot move or y cannot see (PBH eigenvector tests:
-    a left eigenvector orthogonal to B2, a right one in the null space of C2): each makes every
-    controller fail. Empty when there is none."""
+    a left eigenvector orthogonal to B2, a right one in the null space of C2, up to
+    ``rank_rtol``): each makes every controller fail. Empty when there is none."""
     if plant.system.order == 0:
         return []
     b = plant.transformed(system_balancing(plant.system)).blocks()
@@ -91,7 +95,7 @@ def unstabilisable_modes(plant: GeneralizedPlant) -> list[str]:
             if p.real < -settings.STABILITY_RTOL * max(1.0, abs(p)):
                 continue
             reach = np.linalg.norm(side @ v) / max(np.linalg.norm(side), np.finfo(float).tiny)
-            if reach <= settings.HINF_RANK_RTOL:
+            if reach <= rank_rtol:
                 found.append(f"the mode at s = {p:.6g} is not {name} from {signal}")
     return sorted(set(found))
 
@@ -125,7 +129,7 @@ def _summary(outcome: Outcome) -> dict[str, Any]:
 def synthesize(
     plant: GeneralizedPlant,
     *,
-    margins: tuple[float, ...] = settings.HINF_MARGINS,
+    options: SynthesisOptions | None = None,
     routes: tuple[str, ...] = ROUTES,
     frequency: float | None = None,
     watch: Stopwatch | None = None,
@@ -136,9 +140,10 @@ def synthesize(
     ----------
     plant
         The generalized plant (sizes nw, nu, nz, ny).
-    margins
-        Relative margins above each route's optimum at which controllers are built, tried in
-        order until the independent check accepts one.
+    options
+        Every tunable of synthesis (None: the defaults); among them ``margins``, the relative
+        margins above each route's optimum at which controllers are built, tried in order until
+        the independent check accepts one.
     routes
         The routes to run (``lmi``, ``riccati``); the LMI route's result is preferred.
     frequency
@@ -152,19 +157,20 @@ def synthesize(
     Synthesis
         Status, controller, the achieved norm (independent) and each route's figures.
     """
+    options = options if options is not None else SynthesisOptions()
     watch = watch or Stopwatch()
     unknown = sorted(set(routes) - set(ROUTES))
     if unknown or not routes:
         raise SpecError("routes", expected=f"a non-empty subset of {list(ROUTES)}", got=routes)
     with watch.stage("checks"):
-        blocked = unstabilisable_modes(plant)
+        blocked = unstabilisable_modes(plant, options.rank_rtol)
     if blocked:
         return Synthesis(Status.INFEASIBLE, reason="; ".join(blocked), timings=watch.totals())
     d22 = plant.blocks()["D22"]
     # Synthesise for D22 = 0 (y0 = y - D22 u), and close that loop around the result.
     zero_d22 = _with_d22(plant, np.zeros_like(d22))
     with watch.stage("scaling"):
-        scaling = Scaling.of(zero_d22, frequency)
+        scaling = Scaling.of(zero_d22, options, frequency)
         scaled = scaling.plant(zero_d22)
 
     def check(controller: StateSpace) -> float:
@@ -172,26 +178,9 @@ def synthesize(
         original = _restore_d22(scaling.controller(controller), d22)
         return hinf_norm(plant.closed_loop(original))[0]
 
-    grid = GammaGrid()
-    floor = settings.HINF_GAMMA_FLOOR * max(1.0, float(np.abs(plant.blocks()["D11"]).max()))
-    outcomes: dict[str, Outcome] = {}
-    if "lmi" in routes:
-        with watch.stage("scaling"):
-            balanced = scaled.transformed(lqg_balancing(scaled))
-        outcomes["lmi"] = lmi.solve(balanced, scaled, grid, check, watch, margins, floor)
-    if "riccati" in routes:
-        lower = outcomes["lmi"].gamma_lower if "lmi" in outcomes else math.nan
-        guess = lower if math.isfinite(lower) and lower > 0 else max(1.0, floor)
-        outcomes["riccati"] = riccati.solve(scaled, grid, check, watch, guess, margins)
-    chosen = None
-    for name in (r for r in ROUTES if r in outcomes):  # in order of preference
-        outcome = outcomes[name]
-        if outcome.controller is None:
-            continue
-        if chosen is None or outcome.gamma < outcomes[chosen].gamma * (
-            1.0 - settings.HINF_ROUTE_RTOL
-        ):
-            chosen = name
+    floor = options.gamma_floor * max(1.0, float(np.abs(plant.blocks()["D11"]).max()))
+    outcomes = _routes(scaled, routes, check, watch, options, floor)
+    chosen = _chosen(outcomes, options.route_rtol)
     attempts = [{"route": name, **a} for name, o in outcomes.items() for a in o.attempts]
     summaries = {name: _summary(o) for name, o in outcomes.items()}
     gamma_optimal = outcomes["lmi"].gamma_lower if "lmi" in outcomes else math.nan
@@ -207,3 +196,35 @@ def synthesize(
         Status.CERTIFIED, controller, best.gamma, gamma_optimal, best.gamma_target, chosen,
         None, summaries, attempts, watch.totals(),
     )  # fmt: skip
+
+
+def _routes(
+    scaled: GeneralizedPlant, routes: tuple[str, ...], check: Callable[[StateSpace], float],
+    watch: Stopwatch, options: SynthesisOptions, floor: float,
+) -> dict[str, Outcome]:  # fmt: skip
+    """Each route's outcome on the scaled plant (D22 = 0), on one γ grid; the Riccati route's
+    search starts at the LMI route's optimum when there is one."""
+    grid = GammaGrid.of(options)
+    outcomes: dict[str, Outcome] = {}
+    if "lmi" in routes:
+        with watch.stage("scaling"):
+            balanced = scaled.transformed(lqg_balancing(scaled, options.lmi.regularisation))
+        outcomes["lmi"] = lmi.solve(balanced, scaled, grid, check, watch, options, floor=floor)
+    if "riccati" in routes:
+        lower = outcomes["lmi"].gamma_lower if "lmi" in outcomes else math.nan
+        guess = lower if math.isfinite(lower) and lower > 0 else max(1.0, floor)
+        outcomes["riccati"] = riccati.solve(scaled, grid, check, watch, guess, options)
+    return outcomes
+
+
+def _chosen(outcomes: dict[str, Outcome], route_rtol: float) -> str | None:
+    """The route whose controller is returned: the first of :data:`ROUTES` with one, unless a
+    later one's norm is lower by more than ``route_rtol`` (None when no route has one)."""
+    chosen = None
+    for name in (r for r in ROUTES if r in outcomes):  # in order of preference
+        outcome = outcomes[name]
+        if outcome.controller is None:
+            continue
+        if chosen is None or outcome.gamma < outcomes[chosen].gamma * (1.0 - route_rtol):
+            chosen = name
+    return chosen
