@@ -11,7 +11,7 @@ It never imports a designer or a solver: a designer's mistake cannot certify its
 
 from tuner.certificate.norms import mixed_sensitivity_norms
 from tuner.certificate.results import Certificate, PlantNorms, Scope, SpecResult, StabilityResult
-from tuner.certificate import verify
+from tuner.certificate.verify import verify
 
 __all__ = [
     "Certificate",
