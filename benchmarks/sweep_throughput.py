@@ -31,26 +31,26 @@ from pathlib import Path  # noqa: E402
 
 import tuner  # noqa: E402
 from tuner import files  # noqa: E402
-from tuner.runs import sweep  # noqa: E402
+from tuner.runs.sweep import space, study, trials  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SPACE = ROOT / "problems" / "plans" / "manipulator-sweep.toml"
 
 
-def measure(space: sweep.Space, trials: int, workers: int, points: list[dict]) -> dict:
-    """One sweep of ``trials`` trials with ``workers`` processes into a fresh study, at the
+def measure(swept: space.Space, count: int, workers: int, points: list[dict]) -> dict:
+    """One sweep of ``count`` trials with ``workers`` processes into a fresh study, at the
     given ``points`` first (the rest sampled); the run's points are appended to ``points``."""
     with tempfile.TemporaryDirectory(prefix="tuner-sweep-bench-") as folder:
-        storage = sweep.default_storage(folder)
-        study = sweep.open_study(space, storage)
+        storage = study.default_storage(folder)
+        opened = study.open_study(swept, storage)
         for point in points:
-            study.enqueue_trial(point)
-        seconds = sweep.run(space, storage, trials=trials, workers=workers)
-        study = sweep.load_study(space.name, storage)
-        states = [t.state.name.lower() for t in study.trials]
-        durations = [t.duration.total_seconds() for t in study.trials if t.duration]
+            opened.enqueue_trial(point)
+        seconds = trials.run(swept, storage, trials=count, workers=workers)
+        found = study.load_study(swept.name, storage)
+        states = [t.state.name.lower() for t in found.trials]
+        durations = [t.duration.total_seconds() for t in found.trials if t.duration]
         if not points:
-            points += [t.params for t in study.trials]
+            points += [t.params for t in found.trials]
     return {
         "workers": workers,
         "trials": len(states),
@@ -67,9 +67,9 @@ def main(argv=None) -> int:
     parser.add_argument("--trials", type=int, default=12, help="trials per run")
     parser.add_argument("--out", type=Path, help="folder for sweep_throughput.{json,md}")
     args = parser.parse_args(argv)
-    space = sweep.load(SPACE)
+    swept = space.load(SPACE)
     points: list[dict] = []
-    runs = [measure(space, args.trials, workers, points) for workers in (1, 2)]
+    runs = [measure(swept, args.trials, workers, points) for workers in (1, 2)]
     speedup = runs[1]["trials_per_minute"] / runs[0]["trials_per_minute"]
     result = {
         "command": "python benchmarks/sweep_throughput.py --out results/benchmarks",

@@ -1,0 +1,123 @@
+"""Tests of tuner.runs.batch: a plan's tasks run in a process pool and on a Dask LocalCluster,
+resumed, and written as the benchmark harness's records, tables, manifest and README."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tuner.errors import SpecError
+from tuner.harness import layouts, output
+from tuner.harness.records import comparable, read_records
+from tuner.runs import batch, executors, plans
+
+#: The repository, whose ``tuner`` a subprocess must import (not an installed one).
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def pooled(plan_file):
+    """The tiny plan run in a pool of two worker processes: its outcome and output folder."""
+    out = plan_file.parent / "pool"
+    return batch.run(plans.load(plan_file), out, workers=2), out
+
+
+@pytest.mark.slow
+@pytest.mark.processes
+def test_local_cluster_gives_the_same_records_as_the_process_pool(plan_file, pooled):
+    outcome, _ = pooled
+    pytest.importorskip("dask.distributed")
+    on_dask = batch.run(
+        plans.load(plan_file), plan_file.parent / "dask", workers=2, scheduler=executors.LOCAL
+    )
+    assert on_dask.executor == "dask LocalCluster, 2 worker(s)"
+    assert outcome.executor == "process pool, 2 worker(s)"
+    assert len(outcome.records) == 4 and outcome.ran == 4
+    assert [comparable(r) for r in on_dask.records] == [comparable(r) for r in outcome.records]
+    # Every grid value took effect: the designs and their certificates differ with the bound.
+    certified = {r["design"]: r["certified"] for r in outcome.records}
+    assert certified["qft [qft.stability=1.5, starts=1, descend=false]"] is True
+    margins = [r["margins_db"]["stability"] for r in outcome.records if r["method"] == "reference"]
+    assert margins[0] != margins[1]
+    assert {r["task"] for r in outcome.records} == {t.id for t in plans.load(plan_file).tasks}
+
+
+@pytest.mark.slow
+@pytest.mark.processes
+def test_resume_skips_the_done_tasks_and_refuses_without_it(plan_file, pooled):
+    outcome, out = pooled
+    plan = plans.load(plan_file)
+    copy = plan_file.parent / "resumed"
+    shutil.copytree(out, copy)
+    (copy / batch.TASKS / f"{plan.tasks[1].id}.json").unlink()  # as if killed before it ended
+    with pytest.raises(SpecError, match=r"3 task record\(s\) of an earlier run.*--resume"):
+        batch.run(plan, copy)
+    lines: list[str] = []
+    again = batch.run(plan, copy, resume=True, log=lines.append)
+    assert (again.ran, again.skipped, again.executor) == (1, 3, "this process")
+    assert [comparable(r) for r in again.records] == [comparable(r) for r in outcome.records]
+    assert lines == [
+        "4 task(s): 3 done before, 1 to run",
+        "[1/1] tiny.toml main: qft [qft.stability=1.6, starts=1, descend=false]: certified",
+    ]
+
+
+@pytest.mark.slow
+@pytest.mark.processes
+def test_write_gives_the_harness_tables_a_manifest_and_a_readme(plan_file, pooled):
+    outcome, out = pooled
+    plan = plans.load(plan_file)
+    written = batch.write(plan, outcome, out, command="tuner batch plan.toml")
+    names = {p.relative_to(out).as_posix() for p in written}
+    tables = {f"{layout}.{suffix}" for layout in layouts.LAYOUTS for suffix in ("md", "tex", "csv")}
+    assert names == {output.RECORDS, output.MANIFEST, output.README, *tables}
+    stored = read_records(out / output.RECORDS)
+    assert len(stored) == 4
+    assert (out / "summary.csv").read_text() == layouts.render(stored, "csv", "summary")
+    manifest = json.loads((out / output.MANIFEST).read_text())
+    assert [t["id"] for t in manifest["tasks"]] == [t.id for t in plan.tasks]
+    assert manifest["executor"] == outcome.executor and manifest["command"].startswith("tuner")
+    # Every designer task's full options: the plan's, and the defaults of the rest.
+    qft = [t.id for t in plan.tasks if t.method == "qft"]
+    assert set(manifest["options"]) == set(qft)
+    assert manifest["options"][qft[0]]["starts"] == 1
+    assert manifest["options"][qft[0]]["exchange"]["margin_db"] == 0.02
+    readme = (out / output.README).read_text()
+    assert "tuner batch plan.toml" in readme and "4 task(s) (4 run now, 0 done before)" in readme
+    assert not (out / "figures").exists()  # the batch draws nothing
+
+
+def test_a_design_that_cannot_run_is_a_record_not_an_error(make_plan):
+    # A loop the hinf designer cannot design (it has no weights): skipped, with the reason.
+    plan = plans.load(make_plan('problems = ["problems/tiny.toml"]\nmethods = ["hinf"]\n'))
+    (task,) = plan.tasks
+    result = batch.run_task(task)
+    (record,) = result["records"]
+    assert (record["status"], record["task"], result["id"]) == ("skipped", task.id, task.id)
+    assert batch.verdict(record) == "skipped"
+    assert batch.task_line(result) == "tiny.toml main: hinf: skipped"
+
+
+@pytest.mark.processes
+def test_importing_the_run_layers_imports_neither_optuna_nor_dask():
+    modules = ["tuner.runs.batch", "tuner.runs.plans", "tuner.runs.executors",
+               "tuner.runs.sweep.space", "tuner.runs.sweep.study", "tuner.runs.sweep.trials",
+               "tuner.runs.sweep.report"]  # fmt: skip
+    code = (
+        f"import sys; import {', '.join(modules)}; "
+        "print(sorted({m.split('.')[0] for m in sys.modules} & {'optuna', 'dask', 'distributed'}))"
+    )
+    found = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
+    )
+    assert found.stdout.strip() == "[]"
+
+
+def test_fewer_than_one_worker_is_refused(plan_file, tmp_path):
+    with pytest.raises(SpecError, match="--workers must be >= 1"):
+        batch.run(plans.load(plan_file), tmp_path, workers=0)
