@@ -32,7 +32,7 @@ demo: $(STAMP)
 # kernels (numpy's and scipy's bundled OpenBLAS honour OPENBLAS_CORETYPE; both change the last
 # bits of this machine's default kernel): a result that moves with them is a bug in our numerics.
 KERNELS := Sandybridge Prescott
-KERNEL_TESTS := tests/designers tests/freq/test_statespace.py tests/test_results.py
+KERNEL_TESTS := tests/designers tests/lti/test_statespace.py tests/test_results.py
 
 test: $(STAMP)
 	$(BIN)/python -m ruff check tuner tests benchmarks examples

@@ -368,6 +368,16 @@ def robot_figures(validation: Any, folder: str | Path, *, robot: str) -> list[Pa
     ]
 
 
+def sweep_figures(data: Any, folder: str | Path) -> list[Path]:
+    """A sweep's figures (its optimisation history and, with two objectives or more, its Pareto
+    front) drawn from its figure data (``tuner.runs.sweep.report.figure_data``) into ``folder``."""
+    from tuner.harness import figures as drawn
+
+    return drawn.write_sweep_figures(
+        data.rows, data.objectives, data.directions, data.front, Path(folder)
+    )
+
+
 def to_control(
     design: Design | Mapping[str, Any], loop: Loop, parameters: Mapping[str, float] | None = None
 ) -> ClosedLoops:

@@ -108,6 +108,8 @@ PLOT_DECADES_AROUND_CROSSOVER = 2.0
 #: Random plants drawn for the validation curves (besides nominal, corners and edges), and seed.
 PLOT_RANDOM_SAMPLES = 40
 PLOT_SEED = 5
+#: Frequencies of the H∞ figures (low, high rad/s, points).
+PLOT_HINF_GRID = (1e-4, 1e4, 801)
 #: Time points of the plotted step responses.
 PLOT_STEP_POINTS = 401
 #: Design frequencies of the figures when neither the design nor the problem names them: this
@@ -176,7 +178,7 @@ SIM_TRAJECTORY_AMPLITUDE = 0.5
 #: stability (Coulomb friction may leave a slow creep or a small hunting cycle inside the band).
 SIM_REST_WINDOW = 1.0
 
-# --- H∞ designer (tuner.designers.hinf, tuner.freq.statespace) -------------------------------
+# --- H∞ norms and balancing (tuner.lti.statespace) ---------------------------------------------
 #: Relative accuracy of the independent H∞ norm (Bruinsma–Steinbuch): the norm lies within
 #: ``[value, (1 + 2 rtol) value]``; and the iterations it may take.
 HINF_NORM_RTOL = 1e-7
@@ -184,93 +186,8 @@ HINF_NORM_ITERATIONS = 60
 #: An eigenvalue of the norm's Hamiltonian with ``|Re| <= rtol * max(1, max |eig|)`` lies on the
 #: imaginary axis.
 HINF_AXIS_RTOL = 1e-9
-#: Relative size below which a singular value counts as zero (null spaces, PBH rank tests).
-HINF_RANK_RTOL = 1e-9
-#: Margins above a route's optimum at which controllers are built, tried in order until the
-#: independent closed-loop check accepts one (the achieved norm is at most about γ*(1 + margin)).
-HINF_MARGINS = (1e-3, 3e-3, 1e-2, 5e-2, 0.2)
-#: Absolute floor added to the reconstruction γ, relative to max(1, |D11|) (a γ* of 0 is exact
-#: for some plants; a relative margin alone would leave no room).
-HINF_GAMMA_FLOOR = 1e-4
-#: Points per decade of the γ grid on which every reconstruction target lies (a target does not
-#: move with the last digits of the solver's optimum), and the grid's least value.
-HINF_GAMMA_GRID = 4000
-HINF_GAMMA_MINIMUM = 1e-12
 #: Sweeps of the diagonal state balancing before synthesis (each a power of 2 per state).
 HINF_BALANCING_SWEEPS = 20
-#: The reconstruction SDP keeps the bounded-real lemma these fractions of γ_r - γ* inside its
-#: boundary, tried in order (on the boundary the solver finishes more often; just inside, when it
-#: does not); the reconstructed loop is accepted when its norm is at most γ_r plus
-#: HINF_ACCEPT_FRACTION of γ_r - γ* (the solver's tolerance, not a design slack: the achieved
-#: norm is what is reported).
-HINF_STRICT_FRACTIONS = (0.0, 1e-3)
-HINF_ACCEPT_FRACTION = 0.5
-#: Bounds on R and S in the balanced coordinates of the LMI route (they keep SDP 1 bounded), in
-#: the order tried: the next where Clarabel breaks down with the last.
-HINF_LMI_BOUNDS = (1e6, 1e4)
-#: Regularisation of the H2 Riccati equations that set the LMI route's balanced coordinates.
-HINF_RICCATI_REGULARISATION = 1e-8
-#: Clarabel options of every H∞ SDP (attributes of clarabel.DefaultSettings).
-HINF_CLARABEL = {"max_iter": 200}
-#: The centred R, S keep this fraction of the slack available (of γ_r - γ* at first): small
-#: keeps R, S small (a well-conditioned reconstruction), zero would put them on the boundary.
-HINF_SLACK_FRACTION = 0.5
-#: A balanced state's coupling is tight (it needs no controller state) when its excess
-#: sigma^2 - 1 lies below a gap of at least HINF_ORDER_GAP (a ratio) among the sorted excesses,
-#: and under HINF_ORDER_TIGHT times the largest.
-HINF_ORDER_GAP = 1e3
-HINF_ORDER_TIGHT = 1e-3
-#: A mode of the scaled plant (crossover near 1 rad/s) with |Re λ| <= HINF_AXIS_BAND max(1, |λ|)
-#: lies on the axis for synthesis: the Riccati route regularises it, the LMI route keeps it on
-#: the S side.
-HINF_AXIS_BAND = 1e-6
-#: The Riccati route's regularisation of D12 or D21 of deficient rank, and everywhere (a penalty
-#: on u, noise on y, and when everywhere a disturbance on and a penalty of every state), relative
-#: to the size of the block each joins.
-HINF_RICCATI_EPSILON = 1e-4
-#: The disturbances on (penalties of) a mode near the axis that w does not reach (z does not
-#: see), relative to the block's size, tried in order (the larger, the faster the controller's
-#: estimate of the mode; the smaller, the nearer the optimum), and the reach below which a PBH
-#: test counts a mode unreached.
-HINF_RICCATI_AXIS_EPSILON = (1e-3, 1e-5)
-HINF_RICCATI_REACH = 1e-6
-#: The margins of the Riccati feasibility test, relative: γ above the feedthrough bound, X and
-#: Y >= 0, ρ(XY) < γ^2 (1 - this).
-HINF_RICCATI_MARGIN = 1e-7
-#: A Hamiltonian eigenvalue with |Re λ| <= HINF_RICCATI_AXIS max(|λ|, HINF_RICCATI_FREQUENCY_FLOOR)
-#: lies on the axis (no stabilising solution), and the largest condition number of the basis of
-#: the stable subspace that still determines a solution.
-HINF_RICCATI_AXIS = 1e-7
-HINF_RICCATI_FREQUENCY_FLOOR = 1e-6
-HINF_RICCATI_COND = 1e10
-#: Decades above its starting guess the γ-iteration searches for a feasible γ.
-HINF_RICCATI_RANGE = 8
-#: A central controller is accepted when its norm on the true plant is at most γ_r (1 + this).
-HINF_RICCATI_ACCEPT = 1e-6
-#: The Riccati route's controller is returned instead of the LMI route's only when its norm is
-#: lower by more than this fraction.
-HINF_ROUTE_RTOL = 3e-4
-#: A weight's pole with |Re p| <= HINF_WEIGHT_AXIS_RTOL max(1, |p|) lies on the imaginary axis:
-#: the weight's states then join the measurement (the controller holds its dynamics).
-HINF_WEIGHT_AXIS_RTOL = 1e-9
-#: So do the states of a W_S or W_U with a pole slower than this times the loop's bandwidth (the
-#: weights' crossing of 1): an integral weight in all but name, whose mode would be nearly
-#: unobservable from the measurement and nearly on the axis for both synthesis routes.
-HINF_WEIGHT_SLOW = 1e-5
-#: A dead time is synthesised with its Padé approximant of the least order (at most
-#: HINF_PADE_MAX_ORDER) whose error |R(jw) - exp(-jw tau)| stays within HINF_PADE_TOLERANCE up
-#: to HINF_PADE_BANDWIDTH_FACTOR times the weights' bandwidth (where |W_S| or |W_T| crosses 1).
-HINF_PADE_TOLERANCE = 1e-2
-HINF_PADE_MAX_ORDER = 12
-HINF_PADE_BANDWIDTH_FACTOR = 10.0
-#: A design on the approximant is kept when its norm on the exact delay agrees with the one on
-#: the approximant within this fraction; otherwise the order is doubled (up to the maximum).
-HINF_PADE_AGREEMENT = 2e-3
-#: The grid (low, high rad/s, points) on which the weights' crossings of 1 are found.
-HINF_BANDWIDTH_GRID = (1e-6, 1e7, 1301)
-#: Frequencies of the H∞ figures (low, high rad/s, points).
-PLOT_HINF_GRID = (1e-4, 1e4, 801)
-
 # --- Batch runs and sweeps (tuner.runs) --------------------------------------------------------
 #: Hex digits of a batch task's id (a hash of what the task is; its record's file name).
 BATCH_ID_LENGTH = 16

@@ -15,8 +15,9 @@ from tuner.errors import SpecError
 def batch(args: argparse.Namespace) -> int:
     """``tuner batch``: run a plan's tasks (resumable), then write records and tables."""
     from tuner.runs import batch as batches
+    from tuner.runs import plans
 
-    plan = batches.load(args.plan)
+    plan = plans.load(args.plan)
     out = args.out if args.out is not None else Path("results") / "batch" / plan.name
     try:
         outcome = batches.run(
@@ -34,43 +35,44 @@ def batch(args: argparse.Namespace) -> int:
 
 def sweep(args: argparse.Namespace) -> int:
     """``tuner sweep SPACE`` (run or resume a study, then report it) or ``tuner sweep show``."""
-    from tuner.runs import sweep as sweeps
+    from tuner.runs.sweep import report, space, study, trials
 
     if args.space == "show":
         if not args.study:
             raise SpecError("tuner sweep show needs the study name", expected="sweep show STUDY")
         out = args.out if args.out is not None else Path("results") / "sweep" / args.study
-        storage = args.storage or sweeps.default_storage(out)
-        sys.stdout.write(sweeps.summary(sweeps.load_study(args.study, storage), storage))
+        storage = args.storage or study.default_storage(out)
+        sys.stdout.write(report.summary(study.load_study(args.study, storage), storage))
         return EXIT_OK
     if args.study is not None:
         raise SpecError("unexpected argument", expected="tuner sweep SPACE.toml", got=args.study)
-    sweeps.check_trials(args.trials, args.timeout)
-    space = sweeps.load(args.space)
-    out = args.out if args.out is not None else Path("results") / "sweep" / space.name
-    storage = args.storage or sweeps.default_storage(out)
+    trials.check_trials(args.trials, args.timeout)
+    chosen = space.load(args.space)
+    out = args.out if args.out is not None else Path("results") / "sweep" / chosen.name
+    storage = args.storage or study.default_storage(out)
     command = command_line(args)
     try:
-        seconds = sweeps.run(
-            space, storage, trials=args.trials, timeout=args.timeout, workers=args.workers,
+        seconds = trials.run(
+            chosen, storage, trials=args.trials, timeout=args.timeout, workers=args.workers,
             scheduler=args.scheduler,
         )  # fmt: skip
     except BaseException:  # Ctrl-C too: every finished trial is in the storage, and in the report
         # Unless the study was never made (a bad storage): then the error says why, not this.
         with contextlib.suppress(SpecError):
-            _report(space, storage, out, command)
+            _report(chosen.name, storage, out, command)
         raise
-    study = _report(space, storage, out, command)
-    sweeps.progress(f"{len(study.trials)} trial(s) in the study; this run took {seconds:.1f} s")
-    sys.stdout.write(sweeps.summary(study, storage))
+    found = _report(chosen.name, storage, out, command)
+    trials.progress(f"{len(found.trials)} trial(s) in the study; this run took {seconds:.1f} s")
+    sys.stdout.write(report.summary(found, storage))
     return EXIT_OK
 
 
-def _report(space, storage: str, out: Path, command: str):
-    """Write the sweep's report from its study (as it is in the storage); the study."""
-    from tuner.runs import sweep as sweeps
+def _report(name: str, storage: str, out: Path, command: str):
+    """Write the sweep's report and figures from its study (as it is in the storage)."""
+    from tuner.runs.sweep import report, study, trials
 
-    study = sweeps.load_study(space.name, storage)
-    written = sweeps.report(study, out, command=command, storage=storage)
-    sweeps.progress(f"wrote {len(written)} file(s) into {out}")
-    return study
+    found = study.load_study(name, storage)
+    written = report.report(found, out, command=command, storage=storage)
+    written += api.sweep_figures(report.figure_data(found), out / "figures")
+    trials.progress(f"wrote {len(written)} file(s) into {out}")
+    return found

@@ -176,11 +176,13 @@ class Designer(abc.ABC):
         *,
         details: Mapping[str, Any] | None = None,
         watch: Stopwatch | None = None,
+        stage: str = "synthesis",
     ) -> Design:
-        """The record of a run that found no controller (``status`` infeasible or failed)."""
+        """The record of a run that found no controller (``status`` infeasible or failed); its
+        diagnosis names the ``stage`` that found none and why."""
         return Design(
             NO_CONTROLLER, method=self.name, loop=loop.name, status=status,
-            options=options.to_dict(), diagnosis=({"spec": "synthesis", "reason": reason},),
+            options=options.to_dict(), diagnosis=({"spec": stage, "reason": reason},),
             timings=watch.totals() if watch is not None else {}, details=dict(details or {}),
         )  # fmt: skip
 

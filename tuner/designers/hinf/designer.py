@@ -77,12 +77,10 @@ def design(designer: Hinf, loop: Loop, options: HinfOptions) -> Design:
             controller, reduction = _reduce(loop, point, controller, options.order)
         details["reduction"] = reduction
         if controller is None:
-            refused = designer.refusal(
+            return designer.refusal(
                 loop, options, Status.INFEASIBLE, reduction["reason"], details=details,
-                watch=watch,
+                watch=watch, stage="reduction",
             )  # fmt: skip
-            reason = {"spec": "reduction", "reason": reduction["reason"]}
-            return dataclasses.replace(refused, diagnosis=(reason,))
     return _certified(designer, loop, point, controller, options, details=details, watch=watch)
 
 
