@@ -34,10 +34,10 @@ from pathlib import Path
 from typing import Any
 
 from tuner import API
-from tuner.certificate import Certificate
+from tuner.certificate import Certificate, Scope  # noqa: F401 (API names)
 from tuner.certificate import verify as certify
 from tuner.designers import designer
-from tuner.designs import Design, load_design
+from tuner.designs import Design, Status, load_design  # noqa: F401 (API names)
 from tuner.errors import SpecError
 from tuner.harness import layouts, output
 from tuner.harness import reproduce as reproduction
@@ -45,6 +45,7 @@ from tuner.harness import run as harness
 from tuner.harness.records import read_records
 from tuner.harness.score import compare as score_designs
 from tuner.harness.score import score
+from tuner.lti.tf import TF  # noqa: F401 (an API name)
 from tuner.scoring import Evaluation
 from tuner.scoring import evaluate as step_scores
 from tuner.spec import interop
