@@ -45,6 +45,7 @@ def joint1_loop():
     )
 
 
+@pytest.mark.slow
 def test_full_path_in_code_alone():
     loop = joint1_loop()
     pid = ControllerStructure("pid")  # a typed option passes as is (a name would be converted)
@@ -157,6 +158,7 @@ def test_hinf_needs_weights_like_the_cli(capsys, tmp_path):
     assert str(caught.value) == cli
 
 
+@pytest.mark.slow
 def test_the_cli_is_the_api(capsys, tmp_path):
     # `tuner design` makes the record api.design makes (timings aside) ...
     argv = ["design", str(MANIPULATOR), "--loop", "joint2", "--method", "qft", "--starts", "1"]
@@ -176,6 +178,7 @@ def test_the_cli_is_the_api(capsys, tmp_path):
     assert capsys.readouterr().out == api.table(records, "csv")
 
 
+@pytest.mark.slow
 def test_docstring_examples_run(monkeypatch):
     monkeypatch.chdir(ROOT)  # the examples read problems/manipulator.toml
     result = doctest.testmod(api, optionflags=doctest.ELLIPSIS)

@@ -25,6 +25,7 @@ def test_every_example_is_tested():
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
+@pytest.mark.slow
 def test_design_all_joints(capsys):
     text = example("design_all_joints.py")(["--starts", "1", "--no-descend", "--samples", "5"])
     out = capsys.readouterr().out
@@ -33,6 +34,7 @@ def test_design_all_joints(capsys):
     assert text.count("paper_qft") == 3 and text.count("tuner") >= 3
 
 
+@pytest.mark.slow
 def test_custom_plant_family():
     found = example("custom_plant_family.py")(["--starts", "1"])
     assert found["design"].status == "certified" and found["certificate"].passed
@@ -40,6 +42,7 @@ def test_custom_plant_family():
     assert found["step"][-1] == pytest.approx(1.0, abs=0.02)
 
 
+@pytest.mark.slow
 def test_latex_table(tmp_path, capsys):
     out = tmp_path / "table.tex"
     text = example("latex_table.py")(

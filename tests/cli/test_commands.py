@@ -86,6 +86,7 @@ def test_evaluate_json_has_corners_and_random_summary(capsys):
     assert set(record["random"]["worst"]) >= {"ise", "iae", "itae", "overshoot"}
 
 
+@pytest.mark.slow
 def test_reproduce_json_and_out(capsys, tmp_path):
     out_dir = tmp_path / "repro"
     code, out, err = run(capsys, "reproduce", "paper", "--json", "--out", str(out_dir))
@@ -130,6 +131,7 @@ def test_bad_design_file_names_file_and_key(capsys, tmp_path):
     assert f"{design}: controller.den" in err
 
 
+@pytest.mark.slow
 def test_unwritable_output_is_a_message_not_a_traceback(capsys, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("")
@@ -138,6 +140,7 @@ def test_unwritable_output_is_a_message_not_a_traceback(capsys, tmp_path):
     assert "tuner: error:" in err
 
 
+@pytest.mark.slow
 def test_console_script_exit_code_without_traceback(tmp_path):
     # The installed entry point, as a user runs it.
     path = tmp_path / "bad.toml"
@@ -246,6 +249,7 @@ def test_bench_writes_records_and_tables_that_table_re_renders(capsys, tmp_path)
     assert "--methods reference" in manifest["command"]
 
 
+@pytest.mark.slow
 def test_bench_robot_validates_each_method_on_the_nonlinear_robot(capsys, tmp_path):
     # The identified PUMA 560 problem (make robot) and its robot: one joint, QFT, a few plants.
     root = Path(__file__).resolve().parents[2]

@@ -77,6 +77,7 @@ def joint_designs(manipulator):
 # --- the seed paper's joints --------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_joints_beat_the_papers_controllers_where_slycot_refuses(manipulator, joint_designs):
     for name in JOINTS:
         loop = manipulator.loop(name)

@@ -187,6 +187,7 @@ def test_design_plants_are_the_box_without_repeats():
 # --- known answers ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_single_plant_reaches_the_full_order_optimum():
     loop = _loop(SP_PLANT)
     full = HINF.run(loop, {})

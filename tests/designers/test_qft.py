@@ -307,6 +307,7 @@ def test_options_round_trip_through_json():
     assert QFTOptions.from_dict(json.loads(json.dumps(DEFAULTS.to_dict()))) == DEFAULTS
 
 
+@pytest.mark.slow
 def test_registry_imports_without_casadi():
     # casadi is imported only when the QFT designer designs.
     code = (

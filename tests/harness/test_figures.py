@@ -356,12 +356,14 @@ def test_write_design_figures_of_a_loop_shaping_record(tmp_path, joint1, design)
     np.testing.assert_array_equal(data.templates.frequencies, W)
 
 
+@pytest.mark.slow
 def test_write_design_figures_of_a_hinf_robust_record(tmp_path, joint1, hinf):
     record = dataclasses.replace(hinf, method="hinf-robust")
     written = figures.write_design_figures(joint1, record, tmp_path)
     assert [p.name for p in written] == ["sigma.png", "steps.png"]
 
 
+@pytest.mark.slow
 def test_write_bench_sweep_and_robot_figures(tmp_path, manipulator, design, hinf):
     designs = {"joint1": {"qft": design, "hinf": hinf}}
     records = [_record("joint1", "qft", 0.5), _record("joint1", "hinf", 0.7)]

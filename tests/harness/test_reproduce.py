@@ -71,6 +71,7 @@ def _independent_indices(controller, prefilter, K, T, horizon=10.0, points=40_00
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("link", [1, 2, 3])
 def test_our_indices_agree_with_python_control(records, link):
     # Independent computation: python-control step_response of F*S on a 40k-point grid.

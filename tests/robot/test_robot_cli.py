@@ -56,6 +56,7 @@ def test_identify_bad_input_exits_2(capsys, argv, message):
     assert "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_simulate_scores_designs_and_writes_results(capsys, tmp_path):
     problem = tmp_path / "id.toml"
     assert run(capsys, "identify", PUMA, "--joints", "1", "--points", "2", "--specs",

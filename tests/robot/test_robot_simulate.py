@@ -81,6 +81,7 @@ def designed(puma):
     return problem, designs
 
 
+@pytest.mark.slow
 def test_designed_loops_are_stable_on_the_nonlinear_robot_at_every_configuration(puma, designed):
     problem, designs = designed
     validation = robot_validation.validate(
@@ -129,6 +130,7 @@ def test_bad_designs_are_refused(puma, designs, message):
         robot_validation.validate(puma, designs, configurations=1, horizon=0.1)
 
 
+@pytest.mark.slow
 def test_bench_records_give_one_row_per_method_and_joint(puma, designed):
     problem, designs = designed
     hand = Design(

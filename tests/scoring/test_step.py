@@ -491,6 +491,7 @@ def test_unstable_samples_score_nan():
     assert np.isfinite(result.indices.ise[0]) and np.isnan(result.indices.ise[1])
 
 
+@pytest.mark.slow
 def test_dead_time_plant_scores_like_python_control_pade():
     # Reference: python-control with control.pade(tau, 8), the same Padé order tuner uses.
     from tuner import settings
@@ -527,6 +528,7 @@ def test_evaluate_reports_corners_and_random_summary():
     assert np.all(np.isinf(without.corners.indices.peak_effort))
 
 
+@pytest.mark.slow
 def test_reference_error_is_r_minus_y_whatever_the_prefilter():
     # Reference: python-control 0.10 step response of y = F T r, e = 1 - y, trapezoid rule.
     from tuner.scoring import evaluate

@@ -353,6 +353,7 @@ def _stack_depth():
     return depth
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("text", ["1+" * 300 + "s", "-" * 300 + "s", "1*" * 300 + "s"])
 def test_deep_nesting_near_the_recursion_limit(text):
     # Parsing and evaluating walk the tree recursively; whichever hits Python's recursion limit

@@ -699,6 +699,7 @@ def scratch(tmp_path_factory):
     return tmp_path_factory.mktemp("mutations") / "mutated.toml"
 
 
+@pytest.mark.slow
 @hsettings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(edits=_edits())
 def test_mutated_manipulator_loads_or_raises_spec_error(scratch, edits):
@@ -788,6 +789,7 @@ def _paths(value, prefix=()):
 PATHS = [p for p in _paths(BASE) if p]
 
 
+@pytest.mark.slow
 @hsettings(max_examples=300, deadline=None)
 @given(st.sampled_from(PATHS), VALUES, st.booleans())
 def test_valid_problem_with_one_random_value_raises_only_spec_error(path, value, delete):
