@@ -57,7 +57,7 @@ import slycot  # noqa: E402
 from _timing import best_time  # noqa: E402
 
 from tuner import files  # noqa: E402
-from tuner.certificate import verify  # noqa: E402
+from tuner.certificate import Scope, verify  # noqa: E402
 from tuner.designers.base import Stopwatch  # noqa: E402
 from tuner.designers.hinf import DESIGNER  # noqa: E402
 from tuner.designers.hinf.designer import norm_at  # noqa: E402
@@ -66,7 +66,6 @@ from tuner.designers.hinf.plant import synthesis_plant  # noqa: E402
 from tuner.designers.hinf.synthesis import synthesize  # noqa: E402
 from tuner.lti.statespace import StateSpace, hinf_norm  # noqa: E402
 from tuner.spec import problem as problem_mod  # noqa: E402
-from tuner.spec.specs import QFTSpecs  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEM = ROOT / "problems" / "manipulator.toml"
@@ -174,7 +173,6 @@ def paper_table() -> list[dict[str, Any]]:
     rows = []
     for name in ("joint1", "joint2", "joint3"):
         loop = problem.loop(name)
-        hinf_loop = dataclasses.replace(loop, qft=QFTSpecs())
         nominal = DESIGNER.run(loop)
         worst = nominal.details["worst_plant"]["parameters"]
         for ours in (nominal, DESIGNER.run(loop, {"plant": worst})):
@@ -182,8 +180,8 @@ def paper_table() -> list[dict[str, Any]]:
             row: dict[str, Any] = {"joint": name, "plant": point, "ours_status": ours.status}
             paper = loop.reference("paper_hinf").design(name)
             for label, design in (("ours", ours), ("paper", paper)):
-                box = verify(hinf_loop, design)
-                row[f"{label}_at_plant"] = norm_at(hinf_loop, point, design.controller)
+                box = verify(loop, design, scope=Scope.HINF)
+                row[f"{label}_at_plant"] = norm_at(loop, point, design.controller)
                 row[f"{label}_worst"] = box.spec("hinf_norm").value
                 row[f"{label}_order"] = len(design.controller.den) - 1
                 row[f"{label}_stable"] = box.stability.passed

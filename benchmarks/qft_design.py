@@ -2,7 +2,7 @@
 
 For each joint of the seed paper's manipulator (``problems/manipulator.toml``), a PID controller
 with a first-order prefilter is designed for the least high-frequency gain (for a PID, Kd) three
-ways, and every result is judged by the same independent certificate (``tuner.verify.verify``):
+ways, and every result is judged by the same independent certificate (``tuner.certificate.verify``):
 
 1. **tuner**: the registry's QFT designer (``tuner.designers.designer("qft").run``) with its
    default options (template of nominal, corners and edges; automatic design frequencies;

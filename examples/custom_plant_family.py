@@ -16,7 +16,6 @@ import numpy as np
 
 import tuner
 from tuner import api
-from tuner.designers import designer
 
 # Motor constants (a small brushed DC motor; armature R, L, torque constant, viscous friction).
 R, L, KT, B = 2.0, 0.01, 0.05, 1e-4
@@ -47,8 +46,9 @@ def main(argv: list[str] | None = None) -> dict:
         },
         evaluate={"horizon": 5, "samples": 20},
     )
-    options = {"controller": "pid", "prefilter": "first-order", "starts": args.starts}
-    design = designer("qft").run(loop, {**options, "descend": False})
+    design = tuner.design(
+        loop, "qft", controller="pid", prefilter="first-order", starts=args.starts, descend=False
+    )
     certificate = api.verify(loop, design)
     print(f"{design.status}; certificate passed: {certificate.passed}")
     for spec in certificate.specs:

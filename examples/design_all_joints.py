@@ -12,7 +12,6 @@ import argparse
 from pathlib import Path
 
 import tuner
-from tuner.designers import designer
 from tuner.designers.qft.options import QFTOptions
 
 PROBLEM = Path(__file__).resolve().parent.parent / "problems" / "manipulator.toml"
@@ -20,7 +19,9 @@ PROBLEM = Path(__file__).resolve().parent.parent / "problems" / "manipulator.tom
 
 def main(argv: list[str] | None = None) -> str:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--starts", type=int, default=QFTOptions().starts)
+    parser.add_argument(
+        "--starts", type=int, default=QFTOptions().starts, help="multi-start points"
+    )
     parser.add_argument("--no-descend", action="store_true", help="stop at the first certified")
     parser.add_argument("--samples", type=int, help="random plants scored (default: the loop's)")
     args = parser.parse_args(argv)
@@ -28,8 +29,10 @@ def main(argv: list[str] | None = None) -> str:
     problem = tuner.load(PROBLEM)
     records = []
     for loop in problem.loops.values():
-        options = {"controller": "pid", "prefilter": "first-order", "starts": args.starts}
-        design = designer("qft").run(loop, {**options, "descend": not args.no_descend})
+        design = tuner.design(
+            loop, "qft", controller="pid", prefilter="first-order", starts=args.starts,
+            descend=not args.no_descend,
+        )  # fmt: skip
         print(f"{loop.name}: {design.status}, gains {design.details.get('gains')}")
         records.append(tuner.record(loop, design, "tuner", samples=args.samples))
         paper = loop.reference("paper_qft").design(loop.name)
