@@ -30,8 +30,9 @@ _BEST_OMITS = ("state", "failure")
 
 
 def rows(study: optuna.Study) -> list[dict[str, Any]]:
-    """One plain row per trial: number, state, certified, violation, objective values, params
-    (``param KEY``), seconds, worker index, failure."""
+    """One plain row per trial: number, state, certified (against the problem with the trial's
+    values), violation, certified against the problem file as written and its worst margin
+    there, objective values, params (``param KEY``), seconds, worker index, failure."""
     names = objectives(study)
     found = []
     for trial in study.get_trials(deepcopy=False):
@@ -45,6 +46,8 @@ def rows(study: optuna.Study) -> list[dict[str, Any]]:
             "state": state,
             "certified": result.get("certified"),
             "violation_db": result.get("violation_db"),
+            "certified_as_written": result.get("as_written", {}).get("certified"),
+            "margin_as_written_db": result.get("as_written", {}).get("worst_margin_db"),
             **{name: (trial.values[i] if trial.values else None) for i, name in enumerate(names)},
             **{f"param {k}": v for k, v in trial.params.items()},
             "seconds": trial.duration.total_seconds() if trial.duration else None,
@@ -82,7 +85,8 @@ def figure_data(study: optuna.Study) -> FigureData:
 
 def report(study: optuna.Study, out: str | Path, *, command: str, storage: str) -> list[Path]:
     """Write the trials table (CSV), the best designs (JSON records) and the README into
-    ``out``, every file atomically.
+    ``out``, every file atomically; records of earlier runs in ``best/`` are removed
+    (:func:`remove_stale_records`), so that every record there is a row of the table.
 
     Returns
     -------
@@ -93,23 +97,49 @@ def report(study: optuna.Study, out: str | Path, *, command: str, storage: str) 
     written = [files.write_text(out / TRIALS, render(rows_table(rows(study)), "csv"))]
     names = objectives(study)
     for trial in best(study):
+        result = trial.user_attrs[RESULT]
         record = {
-            **trial.user_attrs[RESULT]["design"],
+            **result["design"],
             "trial": trial.number,
             "params": trial.params,
             "objectives": dict(zip(names, trial.values, strict=True)),
+            "as_written": result.get("as_written"),
         }
-        path = out / BEST / f"trial-{trial.number:04d}.json"
-        written.append(files.write_text(path, files.dumps(record)))
+        written.append(files.write_text(out / record_name(trial.number), files.dumps(record)))
+    remove_stale_records(out / BEST, written)
     written.append(files.write_text(out / README, summary(study, storage, command=command)))
     return written
 
 
+def record_name(number: int) -> str:
+    """The file of trial ``number``'s best-design record, relative to the output folder."""
+    return f"{BEST}/trial-{number:04d}.json"
+
+
+def remove_stale_records(folder: Path, kept: Sequence[Path]) -> list[Path]:
+    """Remove the best-design records (``trial-*.json``) in ``folder`` that are not in
+    ``kept``: those of trials no longer best, or of an earlier study written into the same
+    folder, which would disagree with ``trials.csv``. Other files are left alone.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The removed files.
+    """
+    keep = {Path(path).resolve() for path in kept}
+    stale = [path for path in sorted(folder.glob("trial-*.json")) if path.resolve() not in keep]
+    for path in stale:
+        path.unlink()
+    return stale
+
+
 def summary(study: optuna.Study, storage: str, *, command: str | None = None) -> str:
     """The study's state as Markdown (``tuner sweep show``): counts by state, the best trials,
-    the failures; with ``command``, how to regenerate the report and what its files are."""
+    which of them pass the problem file as written, the failures; with ``command``, how to
+    regenerate the report and what its files are."""
     table = rows(study)
     names = objectives(study)
+    winners = best(study)
     states: dict[str, int] = {}
     for row in table:
         states[row["state"]] = states.get(row["state"], 0) + 1
@@ -117,17 +147,12 @@ def summary(study: optuna.Study, storage: str, *, command: str | None = None) ->
     aims = ", ".join(f"{n} ({d})" for n, d in zip(names, directions(study), strict=False))
     lines = [f"# Sweep: {study.study_name}", ""]
     if command:
-        lines += [
-            f"Regenerate (or resume) with `{command}`; `tuner sweep show {study.study_name} "
-            f"--storage URL` prints the state. Files: `{TRIALS}` (every trial), "
-            f"`{BEST}/trial-N.json` (the best designs' records, with the trial's `params`), "
-            f"`{HISTORY}`, `{PARETO}` (two objectives or more).",
-            "",
-        ]
+        lines += [_files_text(study.study_name, command, len(names) > 1), ""]
     lines += [
-        f"Storage `{redact(storage)}`. Objectives: {aims}; feasible = certified in the "
-        "design's scope (against the problem with the trial's values: a spec level swept is "
-        "the trial's own).",
+        f"Storage `{redact(storage)}`. Objectives: {aims}; feasible = `certified`: certified in "
+        "the design's scope against the problem with the trial's values (a spec level swept is "
+        "the trial's own); `certified_as_written`: certified in the same scope against the "
+        "problem file as written (`margin_as_written_db`: the worst margin there).",
         "",
         f"{len(table)} trial(s): "
         + (", ".join(f"{n} {s}" for s, n in sorted(states.items())) or "none yet")
@@ -135,7 +160,8 @@ def summary(study: optuna.Study, storage: str, *, command: str | None = None) ->
         "",
         "## Best (certified, Pareto-optimal)" if len(names) > 1 else "## Best (certified)",
         "",
-        _best_table(table, {t.number for t in best(study)}),
+        _best_table(table, {t.number for t in winners}),
+        *_as_written_text(winners),
     ]
     failures = [row for row in table if row["failure"]]
     if failures:
@@ -144,13 +170,72 @@ def summary(study: optuna.Study, storage: str, *, command: str | None = None) ->
     return "\n".join(lines) + "\n"
 
 
+def _files_text(name: str, command: str, pareto: bool) -> str:
+    """How to regenerate the report, and its files: exactly those it and ``tuner sweep``
+    write."""
+    figures = [HISTORY, PARETO] if pareto else [HISTORY]
+    return (
+        f"Regenerate (or resume) with `{command}`; `tuner sweep show {name} --storage URL` "
+        f"prints the state. Files: `{TRIALS}` (every trial), `{README}` (this summary), the "
+        f"best designs' records `{BEST}/trial-N.json` named in the `record` column below (design "
+        "records `tuner verify` reads, with the trial's `params`, `objectives` and `as_written`; "
+        "no other record is kept there), "
+        "and the figures " + ", ".join(f"`{figure}`" for figure in figures) + "."
+    )
+
+
+def _as_written_text(winners: Sequence[optuna.trial.FrozenTrial]) -> list[str]:
+    """Lines saying which best designs pass the problem file as written, and which pass only
+    their trial's own spec levels (none where there are no best designs)."""
+    checks = {t.number: t.user_attrs[RESULT].get("as_written") for t in winners}
+    known = [check for check in checks.values() if check]
+    if not checks:
+        return []
+    lines = ["", "## Best designs against the problem as written", ""]
+    if known:
+        lines.append(
+            f"Every best design is certified at its trial's own spec levels. Against "
+            f"`{known[0]['problem']}` as written (loop `{known[0]['loop']}`, the specs of "
+            f"scope `{known[0]['scope']}` at the file's own levels):"
+        )
+        lines.append("")
+    passing = [n for n, check in checks.items() if check and check["certified"]]
+    failing = [(n, check) for n, check in checks.items() if check and not check["certified"]]
+    unchecked = [n for n, check in checks.items() if not check]
+    lines.append(f"- pass the problem as written: {_trial_list(passing)}")
+    lines.append(
+        "- pass only their trial's own (swept or fixed) spec levels, not the problem as "
+        "written: " + (", ".join(f"trial {n} ({_margin(check)})" for n, check in failing)
+                       or "none")
+    )  # fmt: skip
+    if unchecked:
+        lines.append(
+            f"- not checked (recorded before sweeps checked it; re-run the sweep from an "
+            f"empty storage): {_trial_list(unchecked)}"
+        )
+    return lines
+
+
+def _trial_list(numbers: Sequence[int]) -> str:
+    return ", ".join(f"trial {n}" for n in numbers) or "none"
+
+
+def _margin(check: dict[str, Any]) -> str:
+    if not check.get("stable", True):
+        return "closed loop unstable"
+    worst = check.get("worst_margin_db")
+    return "no bounded spec" if worst is None else f"worst margin {worst:.3g} dB"
+
+
 def _best_table(table: Sequence[dict[str, Any]], winners: set[int]) -> str:
-    """The Markdown table of the best trials' rows, or a line saying there are none."""
+    """The Markdown table of the best trials' rows, each with the file of its record, or a
+    line saying there are none."""
     chosen = [
-        {k: v for k, v in row.items() if k not in _BEST_OMITS}
+        {"trial": row["trial"], "record": record_name(row["trial"]),
+         **{k: v for k, v in row.items() if k not in _BEST_OMITS}}
         for row in table
         if row["trial"] in winners
-    ]
+    ]  # fmt: skip
     if not chosen:
         return "No certified design yet."
     return render(rows_table(chosen), "markdown").rstrip("\n")

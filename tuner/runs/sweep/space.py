@@ -9,6 +9,7 @@ loads gives trials that run.
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -100,6 +101,19 @@ class Space:
             self.problem_source, self.problem_text, self.loop, self.method, variant, self.samples,
             self.seed,
         )  # fmt: skip
+
+    def problem_as_written(self) -> problem_mod.Problem:
+        """The problem file as written: none of the space's values (fixed or sampled) applied,
+        so every spec at the file's own level."""
+        task = Task(self.problem_source, self.problem_text, self.loop, self.method, Variant(),
+                    self.samples, self.seed)  # fmt: skip
+        return variant_problem(task)
+
+    @property
+    def problem_name(self) -> str:
+        """The problem file's path, normalised (``problems/plans/../manipulator.toml`` reads
+        ``problems/manipulator.toml``)."""
+        return os.path.normpath(self.problem_source)
 
 
 def load(path: str | Path) -> Space:

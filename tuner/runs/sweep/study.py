@@ -47,7 +47,9 @@ def storage(url: str) -> optuna.storages.RDBStorage:
 
     engine: dict[str, Any] = {}
     if url.startswith("sqlite"):
-        Path(url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+        database = sqlite_file(url)
+        if database is not None:
+            database.parent.mkdir(parents=True, exist_ok=True)
         engine["connect_args"] = {"timeout": settings.SWEEP_SQLITE_TIMEOUT}
     else:
         engine["pool_pre_ping"] = True
@@ -67,6 +69,20 @@ def storage(url: str) -> optuna.storages.RDBStorage:
             key="--storage",
             got=redact(url),
         ) from None
+
+
+def sqlite_file(url: str) -> Path | None:
+    """The database file of a SQLite URL (None for another database, an in-memory one, or a
+    URL that does not parse: opening it says what is wrong)."""
+    from sqlalchemy.engine import make_url
+
+    try:
+        parsed = make_url(url)
+    except Exception:
+        return None
+    if parsed.get_backend_name() != "sqlite" or parsed.database in (None, "", ":memory:"):
+        return None
+    return Path(parsed.database)
 
 
 def redact(url: str) -> str:
@@ -127,19 +143,41 @@ def open_study(space: Space, url: str, *, seed: int | None = None) -> optuna.Stu
             source=space.source,
             expected="the same space file to resume, or another name",
         )
+    if study.metric_names != space.objective_names:  # a new study, or one made before they were
+        name_metrics(study, space.objective_names)
     return study
 
 
+def name_metrics(study: optuna.Study, names: list[str]) -> None:
+    """Name the study's objectives in optuna's own terms (``metric_names``), so that optuna's
+    tools (optuna-dashboard, ``trials_dataframe``, the plots) label them by name."""
+    import optuna
+
+    with warnings.catch_warnings():
+        # set_metric_names is "experimental" in optuna; the names are only labels.
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        study.set_metric_names(names)
+
+
 def load_study(name: str, url: str) -> optuna.Study:
-    """An existing study (for ``tuner sweep show`` and the report).
+    """An existing study (for ``tuner sweep show`` and the report). A read: a SQLite file that
+    does not exist is an error, not created empty.
 
     Raises
     ------
     SpecError
-        For a bad storage, or no study of that name in it (naming the ones there).
+        For a bad storage, a SQLite file that does not exist (saying how to make it), or no
+        study of that name in it (naming the ones there).
     """
     import optuna
 
+    database = sqlite_file(url)
+    if database is not None and not database.exists():
+        raise SpecError(
+            f"no sweep storage: {database} does not exist (a sweep makes it: tuner sweep "
+            f"SPACE.toml --out {database.parent}; make sweeps makes results/sweep)",
+            got=redact(url),
+        )
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
         return optuna.load_study(study_name=name, storage=storage(url))
@@ -151,8 +189,10 @@ def load_study(name: str, url: str) -> optuna.Study:
 
 
 def objectives(study: optuna.Study) -> list[str]:
-    """The study's objective names (``value0``, ... for a study made elsewhere)."""
-    return study.user_attrs.get(OBJECTIVES) or [f"value{i}" for i in range(len(study.directions))]
+    """The study's objective names (its ``metric_names``, or ``value0``, ... for a study made
+    elsewhere without them)."""
+    found = study.user_attrs.get(OBJECTIVES) or study.metric_names
+    return found or [f"value{i}" for i in range(len(study.directions))]
 
 
 def directions(study: optuna.Study) -> list[str]:

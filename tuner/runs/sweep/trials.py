@@ -23,6 +23,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tuner import files, settings
+from tuner.certificate import Scope, verify
+from tuner.designs import Design
 from tuner.errors import SpecError
 from tuner.harness.records import QUANTITIES, Record, scored, value
 from tuner.harness.run import run as run_harness
@@ -49,8 +51,10 @@ def evaluate(space: Space, values: Mapping[str, Any]) -> dict[str, Any]:
     -------
     dict
         ``values`` (one per objective, in order; inf where unbounded), ``certified`` (in the
-        design's scope), ``violation_db`` (0 for a certified design, else how far its
-        certificate fails), ``design`` (the design record) and ``scores`` (every quantity of
+        design's scope, against the problem with the trial's values), ``violation_db`` (0 for a
+        certified design, else how far its certificate fails), ``as_written`` (the verdict in
+        the same scope against the problem file as written: :func:`as_written`), ``design``
+        (the design record) and ``scores`` (every quantity of
         :data:`tuner.harness.records.QUANTITIES`).
 
     Raises
@@ -82,9 +86,36 @@ def evaluate(space: Space, values: Mapping[str, Any]) -> dict[str, Any]:
         "values": found,
         "certified": bool(value(record, "certified")),
         "violation_db": violation(record),
+        "as_written": as_written(space, design, Scope(value(record, "scope"))),
         "design": {"problem": problem.name, **design.to_dict()},
         "scores": files.json_safe({name: value(record, name) for name in QUANTITIES}),
     }
+
+
+def as_written(space: Space, design: Design, scope: Scope) -> dict[str, Any]:
+    """The certificate of ``design`` against the problem file as written, in ``scope``.
+
+    A swept (or fixed) spec level makes a trial's certificate judge the trial's own level; this
+    is what ``tuner verify`` says of the design against the file itself.
+
+    Returns
+    -------
+    dict
+        ``problem`` (the file), ``loop``, ``scope``, ``certified``, ``stable`` (every sample)
+        and ``worst_margin_db`` (the worst margin of the specs in scope, None where none is
+        bounded).
+    """
+    loop = space.problem_as_written().loop(space.loop)
+    certificate = verify(loop, design, scope=scope)
+    margins = [m for m in certificate.margins_db().values() if m is not None]
+    return files.json_safe({
+        "problem": space.problem_name,
+        "loop": space.loop,
+        "scope": str(scope),
+        "certified": certificate.passed,
+        "stable": certificate.stability.passed,
+        "worst_margin_db": min(margins) if margins else None,
+    })  # fmt: skip
 
 
 def violation(record: Record) -> float:
