@@ -173,10 +173,12 @@ def _check_report(found, loaded, out, storage, best):
     assert verify(problem.loop("main"), design).passed
     csv_text = (out / report.TRIALS).read_text()
     assert "solver exploded" in csv_text and csv_text.count("\n") == 4
-    assert csv_text.splitlines()[0].startswith("trial,state,certified,violation_db,itae,hf_gain")
+    assert csv_text.splitlines()[0].startswith(
+        "trial,state,certified,violation_db,certified_as_written,margin_as_written_db,itae,hf_gain"
+    )
     readme = (out / report.README).read_text()
     assert "3 trial(s): 2 complete, 1 fail; 1 certified." in readme
-    assert "| trial | certified |" in readme and "solver exploded" in readme
+    assert "| trial | record | certified |" in readme and "solver exploded" in readme
     # The figures are the caller's, drawn from this data.
     data = report.figure_data(found)
     assert (data.objectives, data.directions) == (["itae", "hf_gain"], ["minimize", "minimize"])
