@@ -89,3 +89,12 @@ def test_sweep_runs_reports_and_shows_a_study(capsys, folder):
     assert "# Sweep: tiny-sweep" in capsys.readouterr().out
     assert main(["sweep", "show", "other", "--out", str(out)]) == EXIT_BAD_INPUT
     assert "no study 'other'" in capsys.readouterr().err
+
+
+def test_sweep_show_without_a_storage_says_how_to_make_one_and_creates_none(capsys, tmp_path):
+    pytest.importorskip("optuna")
+    out = tmp_path / "never-swept"
+    assert main(["sweep", "show", "tiny-sweep", "--out", str(out)]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "no sweep storage" in err and "does not exist" in err and "tuner sweep" in err
+    assert not out.exists()
