@@ -32,6 +32,7 @@ Only certified designs (in the design's own scope) are feasible: an uncertified 
 true scores and is marked infeasible through optuna's constraints (the worst margin's shortfall
 in dB). A swept (or fixed) spec level makes that certificate judge the trial's own level, so
 every design is also certified against the problem file as written (``as_written``; the report
-says which best designs pass it). A trial whose designer raises or whose solver fails is a failed trial with the reason in
-its ``failure`` attribute; the sweep goes on. optuna is imported only when a study is opened.
+says which best designs pass it). A trial whose designer raises or whose solver fails is a
+failed trial with the reason in its ``failure`` attribute; the sweep goes on. optuna is imported
+only when a study is opened.
 """
