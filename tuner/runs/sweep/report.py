@@ -187,10 +187,10 @@ def _files_text(name: str, command: str, pareto: bool) -> str:
 def _as_written_text(winners: Sequence[optuna.trial.FrozenTrial]) -> list[str]:
     """Lines saying which best designs pass the problem file as written, and which pass only
     their trial's own spec levels (none where there are no best designs)."""
+    if not winners:
+        return []
     checks = {t.number: t.user_attrs[RESULT].get("as_written") for t in winners}
     known = [check for check in checks.values() if check]
-    if not checks:
-        return []
     lines = ["", "## Best designs against the problem as written", ""]
     if known:
         lines.append(

@@ -96,7 +96,8 @@ def as_written(space: Space, design: Design, scope: Scope) -> dict[str, Any]:
     """The certificate of ``design`` against the problem file as written, in ``scope``.
 
     A swept (or fixed) spec level makes a trial's certificate judge the trial's own level; this
-    is what ``tuner verify`` says of the design against the file itself.
+    judges the same specs at the file's own levels (``tuner verify`` on the file judges them too,
+    beside any spec outside ``scope``).
 
     Returns
     -------
