@@ -7,6 +7,9 @@ exit code 2 derives from :class:`TunerError`.
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
+
 
 class TunerError(Exception):
     """Base class of every error tuner raises on purpose."""
@@ -62,6 +65,49 @@ class SpecError(TunerError, ValueError):
             got=self.got,
         )
         return err
+
+
+class UnknownKey(SpecError):
+    """A key that its table does not take (a misspelling, usually): the message names it, suggests
+    the nearest valid key and lists them all.
+
+    Parameters
+    ----------
+    name
+        The unknown key.
+    table
+        Dotted path of its table (``""`` for the top of the file).
+    valid
+        Every key the table takes.
+    source
+        The file.
+    """
+
+    def __init__(self, name: str, *, table: str, valid: Iterable[str], source: str | None) -> None:
+        self.name = name
+        self.table = table
+        self.valid = sorted(set(valid))
+        near = difflib.get_close_matches(name, self.valid, n=1)
+        self.suggestion = near[0] if near else None
+        key = f"{table}.{name}" if table else name
+        super().__init__(
+            "unknown key", source=source, key=key, expected=f"one of {self.valid}", got=name
+        )
+
+    def _render(self) -> str:
+        hint = f"; did you mean {self.suggestion!r}?" if self.suggestion else ""
+        of = f" of {self.table}" if self.table else ""
+        valid = f"valid keys{of}: {', '.join(self.valid)}" if self.valid else f"no keys are valid{of}"
+        where = ": ".join(part for part in (self.source, self.key) if part)
+        return f"{where}: unknown key {self.name!r}{hint} ({valid})"
+
+    def located(self, *, source: str | None = None, key: str | None = None) -> UnknownKey:
+        """Itself when it knows its file; else a copy moved into the table at ``key`` of
+        ``source`` (a table parsed on its own, e.g. a controller structure given as a table)."""
+        if self.source is not None:
+            return self
+        table = ".".join(part for part in (key, self.table) if part)
+        return UnknownKey(self.name, table=table, valid=self.valid, source=self.source or source)
 
 
 class UnsupportedProblem(SpecError):

@@ -2,7 +2,10 @@
 
 A :class:`Table` is a view of one TOML table (or any mapping of plain data) that knows where it
 lives (the file and the dotted key) and remembers which keys were read: :meth:`Table.finish`
-rejects the rest, so a misspelt key is an error, never silently ignored. Every getter checks the
+rejects the rest, so a misspelt key is an error, never silently ignored; :meth:`Table.expect`
+declares a table's keys up front, so that a misspelt key is reported before anything else. The
+error (:class:`~tuner.errors.UnknownKey`) names the key, suggests the nearest valid one and lists
+them all. Every getter checks the
 type and range of its value and raises :class:`~tuner.errors.SpecError` naming the file, the key,
 what was expected and what was found.
 """
@@ -10,12 +13,12 @@ what was expected and what was found.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 from tuner import files
-from tuner.errors import SpecError
+from tuner.errors import SpecError, UnknownKey
 
 
 def load(path: str | Path, what: str) -> Table:
@@ -38,6 +41,7 @@ class Table:
         self.source = source
         self.path = path
         self.read: set[str] = set()
+        self.valid: set[str] = set()
 
     def key(self, name: str) -> str:
         """The dotted key of ``name`` in this table."""
@@ -161,12 +165,19 @@ class Table:
             raise self.error(name, "wrong type", expected="a list of strings", got=value)
         return value
 
+    def expect(self, valid: Iterable[str]) -> None:
+        """Declare every key the table takes, and reject any other now: a misspelt key is
+        reported before any value of the table is parsed (a misspelt ``parameters`` would
+        otherwise surface as an unknown name in the plant)."""
+        self.valid.update(valid)
+        self._reject([k for k in self.data if k not in self.valid])
+
     def finish(self) -> None:
-        """Reject every key that no getter read."""
-        unknown = [k for k in self.data if k not in self.read]
+        """Reject every key that no getter read and :meth:`expect` did not declare."""
+        self._reject([k for k in self.data if k not in self.read | self.valid])
+
+    def _reject(self, unknown: list[str]) -> None:
         if unknown:
-            raise self.error(
-                unknown[0],
-                "unknown key",
-                expected=f"one of {sorted(self.read)}" if self.read else None,
+            raise UnknownKey(
+                unknown[0], table=self.path, valid=self.read | self.valid, source=self.source
             )

@@ -582,7 +582,7 @@ ERRORS = [
     ),
     (
         "reference description not a string",
-        variant('description = "Table I', 'description = 1\nnote = "Table I'),
+        variant('description = "Table I', 'description = 1  # "Table I'),
         "loops.joint1.reference.paper_qft.description",
         "wrong type",
     ),

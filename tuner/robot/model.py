@@ -39,6 +39,8 @@ from tuner.toml import Table
 _MOTOR_KEYS = ("Jm", "B", "Tc", "G", "Km", "Kb", "Ra", "u_max")
 #: Motor constants that must be > 0 (the rest must be >= 0).
 _MOTOR_POSITIVE = ("G", "Km", "Kb", "Ra", "u_max")
+#: The keys of a joint's table.
+_JOINT_KEYS = ("name", "dh", "mass", "com", "inertia", "limits_deg", "workspace_deg", "motor")
 
 
 @dataclass(frozen=True)
@@ -187,6 +189,7 @@ def load(path: str | Path) -> Robot:
 def from_dict(data: object, *, source: str = "<api>") -> Robot:
     """Validate a robot given as nested mappings (the parsed TOML) and build it."""
     top = Table(data, source, "")
+    top.expect(("name", "description", "gravity", "joints"))
     name = top.string("name", required=True)
     top.string("description")
     gravity = top.numbers("gravity", 3, required=True)
@@ -201,8 +204,10 @@ def from_dict(data: object, *, source: str = "<api>") -> Robot:
 
 
 def _joint(table: Table) -> Joint:
+    table.expect(_JOINT_KEYS)
     name = table.string("name", required=True)
     dh = table.table("dh", required=True)
+    dh.expect(("d", "a", "alpha_deg"))
     d = dh.number("d", required=True)
     a = dh.number("a", required=True)
     alpha = math.radians(dh.number("alpha_deg", required=True))
@@ -250,6 +255,7 @@ def _inertia(table: Table, name: str) -> np.ndarray:
 
 
 def _motor(table: Table, name: str) -> Motor:
+    table.expect(_MOTOR_KEYS)
     values = {}
     for key in _MOTOR_KEYS:
         if key == "Tc":

@@ -168,6 +168,7 @@ def load(path: str | Path) -> Plan:
     """
     path = Path(path)
     top = toml.load(path, "plan file")
+    top.expect(PLAN_KEYS)
     name = top.string("name", default=path.stem)
     top.string("description")
     problem_files = _expand(top, "problems", path.parent)
@@ -192,6 +193,10 @@ def load(path: str | Path) -> Plan:
                     tasks.append(task)
     unique = tuple(dict((t.id, t) for t in tasks).values())
     return Plan(name, str(path), unique, methods, samples, seed)
+
+
+#: The keys of a plan file.
+PLAN_KEYS = ("name", "description", "problems", "methods", "samples", "seed", "loops", "grid")
 
 
 def _expand(top: Table, name: str, base: Path) -> list[Path]:

@@ -9,6 +9,7 @@ values gives numerator and denominator coefficient batches (descending powers of
 from __future__ import annotations
 
 import ast
+import difflib
 import keyword
 import math
 import warnings
@@ -221,8 +222,7 @@ class _Checker(ast.NodeVisitor):
         elif node.id == "exp":
             raise self.fail("exp is a function: write exp(-tau*s)")
         else:
-            known = ", ".join(sorted(self.allowed | {"s"}))
-            raise self.fail(f"unknown name {node.id!r} (known: {known})")
+            raise self.fail(f"unknown name {node.id!r}{_nearest(node.id, self.allowed)}")
 
     def visit_UnaryOp(self, node: ast.UnaryOp) -> None:
         if not isinstance(node.op, (ast.UAdd, ast.USub)):
@@ -251,6 +251,16 @@ class _Checker(ast.NodeVisitor):
         self._in_delay += 1
         self.visit(node.args[0])
         self._in_delay -= 1
+
+
+def _nearest(name: str, allowed: frozenset[str]) -> str:
+    """The hint after an unknown name: the nearest parameter, and the names known."""
+    if not allowed:
+        return " (known: s; no parameters are declared)"
+    by_lower = {a.lower(): a for a in sorted(allowed, reverse=True)}  # 'k' is near 'K'
+    near = difflib.get_close_matches(name.lower(), list(by_lower), n=1)
+    hint = f"; did you mean {by_lower[near[0]]!r}?" if near else ""
+    return f"{hint} (known: {', '.join(sorted(allowed | {'s'}))})"
 
 
 def _integer_exponent(node: ast.expr, fail) -> int:

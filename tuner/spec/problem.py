@@ -16,7 +16,7 @@ import numpy as np
 
 from tuner import settings, toml
 from tuner.designs import Design
-from tuner.errors import SpecError, UnsupportedProblem
+from tuner.errors import SpecError, UnknownKey, UnsupportedProblem
 from tuner.lti.tf import TF
 from tuner.spec import expr as expr_mod
 from tuner.spec.expr import Expression
@@ -37,6 +37,19 @@ from tuner.spec.specs import (
     magnitude,
 )
 from tuner.toml import Table
+
+#: The keys of each table of a problem file (``docs/problem-files.md`` documents them).
+TOP_KEYS = ("name", "description", "loops")
+LOOP_KEYS = ("plant", "parameters", "nominal", "qft", "hinf", "evaluate", "reference")
+QFT_OPTION_KEYS = ("frequencies", "controller", "prefilter", "objective")
+QFT_KEYS = (*MAGNITUDE_KINDS, "tracking", *QFT_OPTION_KEYS)
+BAND_KEYS = ("from", "up_to")
+MAGNITUDE_KEYS = ("bound", *BAND_KEYS)
+TRACKING_KEYS = ("lower", "upper", *BAND_KEYS)
+HINF_KEYS = ("WS", "WU", "WT", "max_norm", "optimum")
+OPTIMUM_KEYS = ("gamma", "source")
+EVALUATE_KEYS = ("horizon", "samples", "seed", "settling_band")
+REFERENCE_KEYS = ("controller", "prefilter", "description")
 
 
 @dataclass(frozen=True)
@@ -124,6 +137,7 @@ def load(path: str | Path) -> Problem:
 def from_dict(data: Mapping[str, Any], *, source: str = "<api>") -> Problem:
     """Validate a problem given as nested mappings (the parsed TOML)."""
     top = Table(data, source, "")
+    top.expect(TOP_KEYS)
     name = top.string("name", required=True)
     description = top.string("description", default="")
     loops_table = top.table("loops", required=True)
@@ -145,11 +159,12 @@ def _expression(
 
 
 def _loop(name: str, table: Table) -> Loop:
+    table.expect(LOOP_KEYS)
     parameters = _parameters(table)
     names = [p.name for p in parameters]
     given = table.raw("plant", required=True)
     # A family built in code (tuner.spec.interop) is taken as is; text is parsed.
-    expression = given if isinstance(given, Family) else _expression(table, "plant", names)
+    expression = given if isinstance(given, Family) else _plant(table, names)
     unused = sorted(set(names) - expression.parameters)
     if unused:
         raise table.error(
@@ -169,6 +184,19 @@ def _loop(name: str, table: Table) -> Loop:
     )
     table.finish()
     return loop
+
+
+def _plant(table: Table, names: list[str]) -> Expression:
+    """The plant's expression; an unknown name in it points at the ``parameters`` table."""
+    try:
+        return _expression(table, "plant", names, required=True)
+    except SpecError as exc:
+        if not exc.detail.startswith("unknown name"):
+            raise
+        raise SpecError(
+            f"{exc.detail}; a parameter is declared in {table.key('parameters')}", source=exc.source, key=exc.key, expected=exc.expected,
+            got=exc.got,
+        ) from None  # fmt: skip
 
 
 def _parameters(table: Table) -> tuple[Parameter, ...]:
@@ -241,6 +269,7 @@ def _fixed_expression(table: Table, name: str, required: bool = False) -> Expres
 
 
 def _qft(table: Table) -> QFTSpecs:
+    table.expect(QFT_KEYS)
     magnitudes = []
     for kind in MAGNITUDE_KINDS:
         if not table.has(kind):
@@ -248,6 +277,7 @@ def _qft(table: Table) -> QFTSpecs:
         value = table.raw(kind)
         if isinstance(value, Mapping):
             sub = Table(value, table.source, table.key(kind))
+            sub.expect(MAGNITUDE_KEYS)
             bound_value = sub.raw("bound", required=True)
             band = _band(sub)
         else:
@@ -265,6 +295,7 @@ def _qft(table: Table) -> QFTSpecs:
     tracking = None
     if table.has("tracking"):
         sub = table.table("tracking")
+        sub.expect(TRACKING_KEYS)
         lower = _fixed_expression(sub, "lower", required=True)
         upper = _fixed_expression(sub, "upper", required=True)
         band = _band(sub)
@@ -301,6 +332,8 @@ def _qft_options(table: Table) -> QFTDefaults:
 def _located(table: Table, name: str, build):
     try:
         return build()
+    except UnknownKey as exc:  # a key of a structure given as a table
+        raise exc.located(source=table.source, key=table.key(name)) from None
     except SpecError as exc:
         raise SpecError(
             exc.detail, source=table.source, key=table.key(name), expected=exc.expected, got=exc.got
@@ -323,11 +356,13 @@ def _check_tracking_band(table: Table, lower: Expression, upper: Expression, ban
 
 
 def _hinf(table: Table) -> HinfWeights:
+    table.expect(HINF_KEYS)
     weights = {name: _fixed_expression(table, name) for name in ("WS", "WU", "WT")}
     max_norm = table.number("max_norm", positive=True)
     optimum = None
     if table.has("optimum"):
         sub = table.table("optimum")
+        sub.expect(OPTIMUM_KEYS)
         optimum = PublishedValue(
             sub.number("gamma", required=True, positive=True), sub.string("source", required=True)
         )
@@ -341,6 +376,7 @@ def _hinf(table: Table) -> HinfWeights:
 
 
 def _evaluate(table: Table) -> EvaluateSettings:
+    table.expect(EVALUATE_KEYS)
     horizon = table.number("horizon", default=settings.DEFAULT_HORIZON, positive=True)
     samples = table.integer("samples", settings.EVALUATE_RANDOM_SAMPLES)
     seed = table.integer("seed", settings.EVALUATE_SEED)
@@ -355,6 +391,7 @@ def _references(table: Table) -> dict[str, Reference]:
     references = {}
     for rname in table:
         sub = table.table(rname)
+        sub.expect(REFERENCE_KEYS)
         controller = _transfer(sub, "controller", required=True)
         prefilter = _transfer(sub, "prefilter")
         if prefilter is not None and not prefilter.proper:

@@ -113,6 +113,7 @@ def load(path: str | Path) -> Space:
     """
     path = Path(path)
     top = toml.load(path, "space file")
+    top.expect(SPACE_KEYS)
     problem_file = Path(top.string("problem", required=True))
     problem_path = problem_file if problem_file.is_absolute() else path.parent / problem_file
     problem = problem_mod.load(problem_path)
@@ -143,6 +144,11 @@ def load(path: str | Path) -> Space:
         table.finish()
     check(space, top)
     return space
+
+
+#: The keys of a space file.
+SPACE_KEYS = ("name", "description", "problem", "loop", "method", "fixed", "objectives", "space",
+              "samples", "seed", "sampler", "trials")  # fmt: skip
 
 
 def _method(top: Table) -> str:
