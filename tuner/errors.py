@@ -97,7 +97,9 @@ class UnknownKey(SpecError):
     def _render(self) -> str:
         hint = f"; did you mean {self.suggestion!r}?" if self.suggestion else ""
         of = f" of {self.table}" if self.table else ""
-        valid = f"valid keys{of}: {', '.join(self.valid)}" if self.valid else f"no keys are valid{of}"
+        valid = f"valid keys{of}: {', '.join(self.valid)}"
+        if not self.valid:
+            valid = f"no keys are valid{of}"
         where = ": ".join(part for part in (self.source, self.key) if part)
         return f"{where}: unknown key {self.name!r}{hint} ({valid})"
 

@@ -4,19 +4,20 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import difflib
 import math
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given
+from hypothesis import HealthCheck, assume, given
 from hypothesis import settings as hsettings
 from hypothesis import strategies as st
 
 from tuner import settings
 from tuner.designs import Design
-from tuner.errors import SpecError
+from tuner.errors import SpecError, UnknownKey
 from tuner.spec import problem
 
 MANIPULATOR = Path(__file__).resolve().parents[2] / "problems" / "manipulator.toml"
@@ -805,3 +806,160 @@ def test_valid_problem_with_one_random_value_raises_only_spec_error(path, value,
         problem.from_dict(data, source="random.toml")
     except SpecError as exc:
         assert str(exc).startswith("random.toml: ")
+
+
+# --- misspelt keys (issue 16, item 5) ----------------------------------------------------------
+
+
+def test_misspelt_parameters_is_reported_before_the_plant(tmp_path):
+    path = write(tmp_path, EXAMPLE.replace("parameters = {", "paramters = {"))
+    with pytest.raises(UnknownKey) as info:
+        problem.load(path)
+    assert str(info.value) == (
+        f"{path}: loops.joint1.paramters: unknown key 'paramters'; did you mean 'parameters'? "
+        "(valid keys of loops.joint1: evaluate, hinf, nominal, parameters, plant, qft, reference)"
+    )
+
+
+def test_misspelt_spec_key_lists_every_key_of_the_qft_table(tmp_path):
+    path = write(tmp_path, EXAMPLE.replace("stability = 1.3", "stabilty = 1.3"))
+    with pytest.raises(UnknownKey) as info:
+        problem.load(path)
+    assert info.value.key == "loops.joint1.qft.stabilty"
+    assert info.value.suggestion == "stability"
+    assert info.value.valid == sorted(problem.QFT_KEYS)
+    for spec_key in ("stability", "sensitivity", "input_disturbance", "control_effort", "tracking"):
+        assert spec_key in info.value.valid
+
+
+def test_misspelt_key_of_a_structure_table_is_located(tmp_path):
+    text = EXAMPLE.replace(
+        "stability = 1.3", 'stability = 1.3\ncontroller = { structure = "lead-lag", zoros = 2 }'
+    )
+    with pytest.raises(UnknownKey) as info:
+        problem.load(write(tmp_path, text))
+    assert info.value.key == "loops.joint1.qft.controller.zoros"
+    assert info.value.suggestion == "zeros"
+
+
+@pytest.mark.parametrize(
+    ("plant", "parameters", "message"),
+    [
+        (
+            "k/(s*(T*s + 1))",
+            "parameters = { K = [0.825, 0.975], T = [0.05, 0.4] }",
+            "unknown name 'k'; did you mean 'K'? (known: K, T, s); a parameter is declared in "
+            "loops.joint1.parameters",
+        ),
+        (
+            "K/(s*(Tm*s + 1))",
+            "parameters = { K = [0.825, 0.975], T = [0.05, 0.4] }",
+            "unknown name 'Tm'; did you mean 'T'?",
+        ),
+        (
+            "K/(s*(T*s + 1))",
+            "",
+            "unknown name 'K' (known: s; no parameters are declared); a parameter is declared in "
+            "loops.joint1.parameters",
+        ),
+    ],
+)
+def test_unknown_name_in_the_plant_points_at_the_parameters(tmp_path, plant, parameters, message):
+    text = EXAMPLE.replace('plant = "K/(s*(T*s + 1))"', f'plant = "{plant}"')
+    text = text.replace("parameters = { K = [0.825, 0.975], T = [0.05, 0.4] }", parameters)
+    text = text.replace("nominal = { K = 0.825, T = 0.05 }\n", "")
+    with pytest.raises(SpecError) as info:
+        problem.load(write(tmp_path, text))
+    assert info.value.key == "loops.joint1.plant"
+    assert message in str(info.value)
+
+
+#: The tables of EXAMPLE with a fixed set of keys, and the keys each takes.
+FIXED_TABLES = {
+    (): problem.TOP_KEYS,
+    ("loops", "joint1"): problem.LOOP_KEYS,
+    ("loops", "joint1", "qft"): problem.QFT_KEYS,
+    ("loops", "joint1", "qft", "tracking"): problem.TRACKING_KEYS,
+    ("loops", "joint1", "hinf"): problem.HINF_KEYS,
+    ("loops", "joint1", "evaluate"): problem.EVALUATE_KEYS,
+    ("loops", "joint1", "reference", "paper_qft"): problem.REFERENCE_KEYS,
+}
+LETTERS = "abcdefghijklmnopqrstuvwxyz_"
+
+
+@st.composite
+def misspelt_key(draw):
+    """A table of EXAMPLE, one of its keys, and that key changed by one edit."""
+    path = draw(st.sampled_from(sorted(FIXED_TABLES)))
+    table = BASE
+    for key in path:
+        table = table[key]
+    original = draw(st.sampled_from(sorted(table)))
+    at = draw(st.integers(0, len(original) - 1))
+    letter = draw(st.sampled_from(LETTERS))
+    typo = draw(
+        st.sampled_from(
+            [
+                original[:at] + letter + original[at:],
+                original[:at] + original[at + 1 :],
+                original[:at] + letter + original[at + 1 :],
+                original[:at] + original[at + 1 : at + 2] + original[at] + original[at + 2 :],
+            ]
+        )
+    )
+    assume(typo and typo not in FIXED_TABLES[path])
+    return path, original, typo
+
+
+@hsettings(max_examples=200, deadline=None)
+@given(misspelt_key())
+def test_a_key_one_edit_away_is_reported_first_with_the_original_suggested(case):
+    path, original, typo = case
+    data = copy.deepcopy(BASE)
+    table = data
+    for key in path:
+        table = table[key]
+    table[typo] = table.pop(original)
+    with pytest.raises(UnknownKey) as info:
+        problem.from_dict(data, source="typo.toml")
+    error = info.value
+    assert (error.source, error.table, error.name) == ("typo.toml", ".".join(path), typo)
+    assert error.valid == sorted(FIXED_TABLES[path])
+    ratios = {k: difflib.SequenceMatcher(None, typo, k).ratio() for k in FIXED_TABLES[path]}
+    best = max(ratios.values())
+    if ratios[original] == best and list(ratios.values()).count(best) == 1 and best >= 0.6:
+        assert error.suggestion == original  # the nearest key, when it is clearly the nearest
+    elif error.suggestion is not None:
+        assert ratios[error.suggestion] >= ratios[original]
+
+
+#: Parts of EXAMPLE a valid problem may leave out.
+OPTIONAL = [
+    ("description",),
+    ("loops", "joint1", "nominal"),
+    ("loops", "joint1", "qft"),
+    ("loops", "joint1", "qft", "stability"),
+    ("loops", "joint1", "qft", "tracking"),
+    ("loops", "joint1", "qft", "tracking", "up_to"),
+    ("loops", "joint1", "hinf"),
+    ("loops", "joint1", "hinf", "WU"),
+    ("loops", "joint1", "hinf", "WT"),
+    ("loops", "joint1", "evaluate"),
+    ("loops", "joint1", "reference"),
+    ("loops", "joint1", "reference", "paper_qft", "prefilter"),
+    ("loops", "joint1", "reference", "paper_qft", "description"),
+]
+
+
+@hsettings(max_examples=100, deadline=None)
+@given(st.lists(st.sampled_from(OPTIONAL), unique=True))
+def test_valid_problems_never_raise(dropped):
+    data = copy.deepcopy(BASE)
+    data["description"] = "a problem"
+    for path in dropped:
+        parent = data
+        for key in path[:-1]:
+            parent = parent.get(key, {})
+        parent.pop(path[-1], None)
+    loaded = problem.from_dict(data, source="valid.toml")
+    assert list(loaded.loops) == ["joint1"]

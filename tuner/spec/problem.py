@@ -193,10 +193,10 @@ def _plant(table: Table, names: list[str]) -> Expression:
     except SpecError as exc:
         if not exc.detail.startswith("unknown name"):
             raise
+        detail = f"{exc.detail}; a parameter is declared in {table.key('parameters')}"
         raise SpecError(
-            f"{exc.detail}; a parameter is declared in {table.key('parameters')}", source=exc.source, key=exc.key, expected=exc.expected,
-            got=exc.got,
-        ) from None  # fmt: skip
+            detail, source=exc.source, key=exc.key, expected=exc.expected, got=exc.got
+        ) from None
 
 
 def _parameters(table: Table) -> tuple[Parameter, ...]:
