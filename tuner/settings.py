@@ -54,6 +54,9 @@ VERIFY_REPORT_VIOLATIONS = 8
 STABILITY_RTOL = 1e-9
 #: Margin (dB) a spec may miss by and still pass: numerical noise, not engineering slack.
 SPEC_TOL_DB = 1e-6
+#: A failing design whose every miss is smaller than this (dB) is a *near miss*: printouts say
+#: so, since more starts or a hair's looser bound usually certify it.
+NEAR_MISS_DB = 0.1
 
 # --- Time-domain scoring ---------------------------------------------------------------------
 #: Points of the uniform time grid on [0, horizon] (exact samples of the step response).

@@ -33,6 +33,7 @@ import pytest
 
 from tuner.certificate import Scope, verify
 from tuner.designers import designer
+from tuner.designers.base import Stopwatch
 from tuner.designers.qft import DESIGNER
 from tuner.designers.qft.design_set import initial_set
 from tuner.designers.qft.designer import resolved
@@ -590,3 +591,22 @@ def test_sqp_derivatives_match_casadis_own():
         np.testing.assert_allclose(np.triu(hessian), np.triu(expected), rtol=1e-8,
                                    atol=1e-9 * np.abs(expected).max())  # fmt: skip
         np.testing.assert_allclose(hessian, hessian.T)
+
+
+def test_a_near_miss_is_said_in_the_qft_printout():
+    # P = K/s, C = k: |S(j1)| = 1/sqrt(1 + k^2) at K = 1 (the worst plant); k misses |S| <= 0.5
+    # up to 1 rad/s by 0.0003 dB (the derivation of tests/designers/test_base.py).
+    loop = from_dict(
+        {"name": "x", "loops": {"main": {"plant": "K/s", "parameters": {"K": [1, 2]},
+         "qft": {"sensitivity": {"bound": 0.5, "up_to": 1}}}}}
+    ).loops["main"]  # fmt: skip
+    k = math.sqrt(1 / (0.5 * 10 ** (0.0003 / 20)) ** 2 - 1)
+    details = {"structure": "gain", "prefilter_structure": "none", "objective": "hf-gain",
+               "iterations": 1, "gains": {"k": k}, "hf_gain": k}  # fmt: skip
+    record = DESIGNER.record(loop, TF((k,), (1.0,)), DEFAULTS, details=details, watch=Stopwatch())
+    lines = DESIGNER.lines(loop, record)
+    assert "INFEASIBLE, a near miss (by 0.0003 dB) after 1 round(s)" in lines[0]
+    assert lines[-1].startswith(
+        "  diagnosis: the sensitivity bound (|S|) missed by 0.0003 dB at 1 rad/s (worst plant "
+        "K=1): a near miss (within 0.1 dB); try more starts (--starts) first, else"
+    )

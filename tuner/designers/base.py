@@ -31,6 +31,7 @@ from tuner.designers.options import Options
 from tuner.designs import Design, Status
 from tuner.lti.tf import TF
 from tuner.report.text import tf_text
+from tuner.report.texts import diagnosis_lines, status_text
 from tuner.spec.problem import Loop
 
 #: The controller of a record without one (the designer found none): zero, so the record stays
@@ -133,12 +134,12 @@ class Designer(abc.ABC):
     def lines(self, loop: Loop, record: Design) -> list[str]:
         """What ``tuner design`` prints of a record: a headline, then the controller."""
         seconds = record.timings.get("total", math.nan)
-        lines = [f"{loop.name}: {self.name}: {record.status.upper()}, {seconds:.2f} s"]
+        lines = [f"{loop.name}: {self.name}: {status_text(record)}, {seconds:.2f} s"]
         if record.status is not Status.FAILED:
             lines.append(f"  C(s) = {tf_text(record.controller)}")
             if record.prefilter is not None:
                 lines.append(f"  F(s) = {tf_text(record.prefilter)}")
-        return lines + [f"  diagnosis: {item}" for item in record.diagnosis]
+        return lines + diagnosis_lines(record)
 
     def certify(self, loop: Loop, design: Design) -> Certificate:
         """The independent certificate of ``design`` in the method's scope."""

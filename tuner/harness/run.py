@@ -21,6 +21,7 @@ from tuner.designs import Design, Status
 from tuner.errors import SpecError, UnsupportedProblem
 from tuner.harness.manifest import manifest
 from tuner.harness.score import score
+from tuner.report.texts import diagnosis_summary
 from tuner.spec.problem import Loop, Problem
 
 #: The pseudo-method that stands for the loop's reference designs.
@@ -196,7 +197,7 @@ def _record(
 
 def _verdict(record: Mapping[str, Any]) -> str:
     if "certified" not in record:
-        return f"{record['status'].upper()}: {record.get('diagnosis')}"
+        return f"{record['status'].upper()}: {diagnosis_summary(record.get('diagnosis'))}"
     verdict = "certified" if record["certified"] else "not certified"
     seconds = record["timings"]["design"]
     return f"{verdict} (design {seconds:.1f} s, scoring {record['timings']['score']:.1f} s)"

@@ -2,7 +2,8 @@
 
 Each function takes the data a command has (a problem, a certificate, an evaluation, records)
 and returns the text; a design record's own text is its designer's
-(:meth:`tuner.designers.base.Designer.lines`).
+(:meth:`tuner.designers.base.Designer.lines`), whose status and diagnosis lines come from
+:func:`status_text` and :func:`diagnosis_lines` here (the one place a diagnosis becomes words).
 """
 
 from __future__ import annotations
@@ -11,8 +12,9 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from tuner import settings
 from tuner.certificate import Certificate
-from tuner.designs import Design
+from tuner.designs import Design, Status
 from tuner.report.text import text_table, verdict
 from tuner.scoring import Evaluation
 from tuner.spec.problem import Loop, Problem
@@ -205,3 +207,119 @@ def validation_text(validation: Any, rows: Sequence[Mapping[str, Any]]) -> str:
         f"{len(validation.cases)} case(s), {verdict_text}; integration {min(seconds):.2f}-"
         f"{max(seconds):.2f} s per case\n{text_table(table)}"
     )
+
+
+# --- diagnoses of failing designs --------------------------------------------------------------
+
+#: What each spec of a certificate bounds, in words.
+_SPEC_WORDS = {
+    "stability": "the stability margin (|T| bound)",
+    "sensitivity": "the sensitivity bound (|S|)",
+    "input_disturbance": "the input-disturbance bound (|P S|)",
+    "control_effort": "the control-effort bound (|C S|)",
+    "tracking_upper": "the tracking band's upper bound (|F T|)",
+    "tracking_lower": "the tracking band's lower bound (|F T|)",
+    "hinf_norm": "the H∞ norm bound (max_norm)",
+}
+#: What to try, per spec (the flags are tuner design's).
+_HINTS = {
+    "stability": "relax the stability bound, or allow a richer controller structure "
+    "(--controller lead-lag or pid-filter)",
+    "sensitivity": "relax the sensitivity bound or narrow its band, or allow a richer controller "
+    "structure (--controller lead-lag)",
+    "input_disturbance": "relax the input-disturbance bound or narrow its band, or allow a richer "
+    "controller structure (--controller lead-lag)",
+    "control_effort": "loosen the effort bound or narrow its band",
+    "tracking_upper": "widen the tracking band or add a prefilter (--prefilter first-order or "
+    "second-order)",
+    "tracking_lower": "widen the tracking band or add a prefilter (--prefilter first-order or "
+    "second-order)",
+    "hinf_norm": "raise max_norm or relax the weights",
+    "closed-loop poles": "try more starts (--starts) or another controller structure "
+    "(--controller, --structure)",
+    "prefilter": "try another prefilter structure (--prefilter)",
+    "refusal": "relax the specs, or try another controller structure or method",
+}
+
+
+def plant_text(parameters: Mapping[str, float] | None) -> str:
+    """``K=0.975, T=0.4`` (the worst plant of a diagnosis)."""
+    if not parameters:
+        return "the nominal plant"
+    return ", ".join(f"{k}={v:.4g}" for k, v in parameters.items())
+
+
+def near_miss_db(diagnosis: Sequence[Mapping[str, Any]]) -> float | None:
+    """The largest miss (dB, positive) of a diagnosis whose every entry is a spec missed by less
+    than :data:`tuner.settings.NEAR_MISS_DB`; None when it is no near miss (an unstable loop, a
+    refusal, a larger miss)."""
+    misses = [-item["margin_db"] if _is_miss(item) else math.inf for item in diagnosis]
+    worst = max(misses, default=math.inf)
+    return worst if worst < settings.NEAR_MISS_DB else None
+
+
+def _is_miss(item: Mapping[str, Any]) -> bool:
+    margin = item.get("margin_db")
+    return isinstance(margin, (int, float)) and math.isfinite(margin) and margin <= 0
+
+
+def status_text(record: Design) -> str:
+    """A record's status for a headline: ``INFEASIBLE, a near miss (by 0.0003 dB)`` when every
+    miss is within :data:`tuner.settings.NEAR_MISS_DB`."""
+    text = record.status.upper()
+    if record.status is Status.INFEASIBLE:
+        near = near_miss_db(record.diagnosis)
+        if near is not None:
+            text += f", a near miss (by {near:.3g} dB)"
+    return text
+
+
+def diagnosis_text(item: Mapping[str, Any]) -> str:
+    """One entry of a record's diagnosis (the dicts of :func:`tuner.designers.base.diagnosis`
+    or of a refusal) as a sentence: which spec, where, by how much, the worst plant, what to try.
+    """
+    spec = str(item.get("spec", "?"))
+    if spec == "closed-loop poles":
+        return _instability_text(item)
+    if "reason" in item:
+        return f"{spec} found no controller: {item['reason']}; {_HINTS['refusal']}"
+    if not _is_miss(item):
+        return ", ".join(f"{k} = {v}" for k, v in item.items())  # a shape of another version
+    miss = max(0.0, -item["margin_db"])
+    frequency = item.get("frequency")
+    where = "" if frequency is None or math.isnan(frequency) else f" at {frequency:.4g} rad/s"
+    text = (
+        f"{_SPEC_WORDS.get(spec, spec)} missed by {miss:.3g} dB{where} "
+        f"(worst plant {plant_text(item.get('parameters'))})"
+    )
+    hint = _HINTS.get(spec, _HINTS["refusal"])
+    if miss < settings.NEAR_MISS_DB:
+        near = f"a near miss (within {settings.NEAR_MISS_DB:g} dB)"
+        return f"{text}: {near}; try more starts (--starts) first, else {hint}"
+    return f"{text}; {hint}"
+
+
+def _instability_text(item: Mapping[str, Any]) -> str:
+    count = item.get("unstable_samples", 0)
+    if not count and item.get("prefilter_stable") is False:
+        return f"the prefilter is unstable; {_HINTS['prefilter']}"
+    text = (
+        f"the closed loop is unstable on {count} plant sample(s); rightmost pole at Re = "
+        f"{item.get('rightmost_real_part', math.nan):.4g} (plant "
+        f"{plant_text(item.get('parameters'))})"
+    )
+    if item.get("prefilter_stable") is False:
+        text += ", and the prefilter is unstable"
+    return f"{text}; {_HINTS['closed-loop poles']}"
+
+
+def diagnosis_summary(diagnosis: str | Sequence[Mapping[str, Any]] | None) -> str:
+    """A record's diagnosis on one line: its sentences (a benchmark record's text as it is)."""
+    if diagnosis is None or isinstance(diagnosis, str):
+        return diagnosis or ""
+    return "; ".join(diagnosis_text(item) for item in diagnosis)
+
+
+def diagnosis_lines(record: Design) -> list[str]:
+    """The ``  diagnosis: ...`` lines of a record's printout, one sentence per entry."""
+    return [f"  diagnosis: {diagnosis_text(item)}" for item in record.diagnosis]

@@ -30,6 +30,7 @@ from tuner.designers.hinf.options import HinfOptions
 from tuner.designs import Design
 from tuner.errors import SpecError
 from tuner.report.text import tf_text
+from tuner.report.texts import diagnosis_lines, status_text
 from tuner.spec.problem import Loop
 
 
@@ -86,7 +87,7 @@ class Hinf(Designer):
         d = record.details
         lines = [
             f"{loop.name}: hinf mixed sensitivity at {d['plant']['parameters']}: "
-            f"{record.status.upper()}, {record.timings['total']:.2f} s"
+            f"{status_text(record)}, {record.timings['total']:.2f} s"
         ]
         if "gamma" in d:
             worst = d["worst_plant"]
@@ -97,7 +98,7 @@ class Hinf(Designer):
                 f"{d['gamma_worst']:.6g} at {worst['parameters']}",
                 f"  C(s) = {tf_text(record.controller)}",
             ]
-        return lines + [f"  diagnosis: {item}" for item in record.diagnosis]
+        return lines + diagnosis_lines(record)
 
 
 def _plant_flag(text: str) -> str | dict[str, float]:

@@ -31,6 +31,7 @@ from tuner.designers.hinf_robust.options import HinfRobustOptions
 from tuner.designs import Design
 from tuner.errors import SpecError
 from tuner.report.text import tf_text
+from tuner.report.texts import diagnosis_lines, status_text
 from tuner.spec.problem import Loop
 
 
@@ -104,7 +105,7 @@ class HinfRobust(Designer):
         d = record.details
         lines = [
             f"{loop.name}: hinf-robust {d['structure']} over the box: "
-            f"{record.status.upper()}, {record.timings['total']:.2f} s"
+            f"{status_text(record)}, {record.timings['total']:.2f} s"
         ]
         if "gamma_worst" in d:
             worst = d["worst_plant"]
@@ -118,7 +119,7 @@ class HinfRobust(Designer):
                     "  gains: " + ", ".join(f"{k} = {v:.5g}" for k, v in d["gains"].items())
                 )
             lines.append(f"  C(s) = {tf_text(record.controller)}")
-        return lines + [f"  diagnosis: {item}" for item in record.diagnosis]
+        return lines + diagnosis_lines(record)
 
 
 DESIGNER = HinfRobust()

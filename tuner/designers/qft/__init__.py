@@ -36,6 +36,7 @@ from tuner.designers.qft.options import QFTOptions
 from tuner.designs import Design
 from tuner.errors import SpecError
 from tuner.report.text import text_table, tf_text, verdict
+from tuner.report.texts import diagnosis_lines, status_text
 from tuner.spec.problem import Loop
 
 #: The flags that build the controller structure (``--controller`` and its details).
@@ -103,7 +104,7 @@ class QFT(Designer):
         d = record.details
         lines = [
             f"{loop.name}: qft {d['structure']} + {d['prefilter_structure']} prefilter, "
-            f"objective {d['objective']}: {record.status.upper()} "
+            f"objective {d['objective']}: {status_text(record)} "
             f"after {d['iterations']} round(s), {record.timings['total']:.2f} s",
             "  gains: " + ", ".join(f"{k} = {v:.5g}" for k, v in d["gains"].items()),
             f"  high-frequency gain: {d['hf_gain']:.5g}",
@@ -116,7 +117,7 @@ class QFT(Designer):
              "w rad/s": spec["frequency"]}
             for spec in (record.certificate or {}).get("specs", [])
         ]  # fmt: skip
-        return [*lines, text_table(rows), *(f"  diagnosis: {item}" for item in record.diagnosis)]
+        return [*lines, text_table(rows), *diagnosis_lines(record)]
 
 
 def _float_list(text: str, flag: str) -> list[float]:

@@ -26,6 +26,7 @@ from tuner import files, settings
 from tuner.errors import SpecError
 from tuner.harness.records import QUANTITIES, Record, scored, value
 from tuner.harness.run import run as run_harness
+from tuner.report.texts import diagnosis_summary
 from tuner.runs import executors
 from tuner.runs.plans import variant_problem
 from tuner.runs.sweep.space import Space
@@ -70,7 +71,8 @@ def evaluate(space: Space, values: Mapping[str, Any]) -> dict[str, Any]:
     )  # fmt: skip
     record = result.records[0]
     if not scored(record):  # a designer that raised, or whose solver failed
-        raise TrialFailed(f"{value(record, 'status')}: {record.get('diagnosis')}")
+        why = diagnosis_summary(record.get("diagnosis"))
+        raise TrialFailed(f"{value(record, 'status')}: {why}")
     found = []
     for name in space.objective_names:
         number = value(record, name)
