@@ -128,3 +128,9 @@ def test_a_table_of_valid_keys_never_raises(valid, data):
     for key in data.draw(st.permutations(valid)):
         table.integer(key)
     table.finish()
+
+
+def test_the_suggestion_ignores_case():
+    with pytest.raises(UnknownKey) as info:
+        Table({"ws": "1"}, "p.toml", "loops.j.hinf").expect(("WS", "WU", "WT", "max_norm"))
+    assert info.value.suggestion == "WS"

@@ -67,6 +67,14 @@ class SpecError(TunerError, ValueError):
         return err
 
 
+def nearest(name: str, valid: Iterable[str]) -> str | None:
+    """The valid name nearest to a misspelt ``name`` (by :func:`difflib.get_close_matches`,
+    ignoring case, so that ``k`` finds ``K``), or None when none is near."""
+    by_lower = {v.lower(): v for v in sorted(valid, reverse=True)}
+    near = difflib.get_close_matches(name.lower(), list(by_lower), n=1)
+    return by_lower[near[0]] if near else None
+
+
 class UnknownKey(SpecError):
     """A key that its table does not take (a misspelling, usually): the message names it, suggests
     the nearest valid key and lists them all.
@@ -87,8 +95,7 @@ class UnknownKey(SpecError):
         self.name = name
         self.table = table
         self.valid = sorted(set(valid))
-        near = difflib.get_close_matches(name, self.valid, n=1)
-        self.suggestion = near[0] if near else None
+        self.suggestion = nearest(name, self.valid)
         key = f"{table}.{name}" if table else name
         super().__init__(
             "unknown key", source=source, key=key, expected=f"one of {self.valid}", got=name

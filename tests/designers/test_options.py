@@ -75,7 +75,7 @@ def test_any_valid_options_round_trip_through_json(
 @pytest.mark.parametrize(
     ("data", "key", "message"),
     [
-        ({"startz": 1}, "options.startz", "unknown option 'startz'"),
+        ({"startz": 1}, "options.startz", r"unknown option 'startz'.*did you mean 'starts'\?$"),
         ({"starts": 1.0}, "options.starts", "wrong type; expected an integer"),
         ({"starts": True}, "options.starts", "wrong type"),
         ({"descend": "yes"}, "options.descend", "expected true or false"),
@@ -83,7 +83,8 @@ def test_any_valid_options_round_trip_through_json(
         ({"frequencies": [1, "x"]}, "options.frequencies", "wrong type"),
         ({"limits": {"kd": [1]}}, "options.limits.kd", "expected a list of 2 numbers"),
         ({"controller": "fuzzy"}, "options.controller", "unknown controller structure"),
-        ({"inner": {"margin": 1}}, "options.inner.margin", "unknown option 'margin'"),
+        ({"inner": {"margin": 1}}, "options.inner.margin", "unknown option 'margin'.*'margin_db'"),
+        ({"zzz": 1}, "options.zzz", r"unknown option 'zzz'; expected one of \[[^]]*\]$"),
         ({"inner": {"margin_db": -1}}, "options.inner.margin_db", "`margin_db >= 0` must hold"),
         ({"inner": 3}, "options.inner", "not a table"),
     ],

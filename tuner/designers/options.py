@@ -21,7 +21,7 @@ import typing
 from collections.abc import Callable, Mapping
 from typing import Any, Literal, Self
 
-from tuner.errors import SpecError
+from tuner.errors import SpecError, nearest
 
 
 def option(default: Any = dataclasses.MISSING, *, help: str, **metadata: Any) -> Any:
@@ -71,9 +71,11 @@ class Options:
         known = [f.name for f in dataclasses.fields(cls)]
         unknown = [name for name in data if name not in known]
         if unknown:
+            near = nearest(unknown[0], known)
+            hint = f"; did you mean {near!r}?" if near else ""
             raise SpecError(
                 f"unknown option {unknown[0]!r}", source=source, key=f"{key}.{unknown[0]}",
-                expected=f"one of {known}",
+                expected=f"one of {known}{hint}",
             )  # fmt: skip
         hints = typing.get_type_hints(cls)
         values = {

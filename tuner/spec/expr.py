@@ -9,7 +9,6 @@ values gives numerator and denominator coefficient batches (descending powers of
 from __future__ import annotations
 
 import ast
-import difflib
 import keyword
 import math
 import warnings
@@ -20,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from tuner import settings
-from tuner.errors import SpecError
+from tuner.errors import SpecError, nearest
 from tuner.lti import poly
 from tuner.lti.tf import TF, Rational
 
@@ -257,9 +256,8 @@ def _nearest(name: str, allowed: frozenset[str]) -> str:
     """The hint after an unknown name: the nearest parameter, and the names known."""
     if not allowed:
         return " (known: s; no parameters are declared)"
-    by_lower = {a.lower(): a for a in sorted(allowed, reverse=True)}  # 'k' is near 'K'
-    near = difflib.get_close_matches(name.lower(), list(by_lower), n=1)
-    hint = f"; did you mean {by_lower[near[0]]!r}?" if near else ""
+    near = nearest(name, allowed)
+    hint = f"; did you mean {near!r}?" if near else ""
     return f"{hint} (known: {', '.join(sorted(allowed | {'s'}))})"
 
 
