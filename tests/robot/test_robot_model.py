@@ -115,6 +115,10 @@ def test_non_positive_definite_inertia_names_file_and_link(tmp_path):
         (lambda d: d["joints"][1]["motor"].update(G=-1.0), "motor.G: wrong value"),
         (lambda d: d["joints"][2].update(mass=-4.8), "link 'elbow': negative mass"),
         (lambda d: d["joints"][0].update(colour="red"), "joints\\[1\\].colour: unknown key"),
+        (
+            lambda d: d["joints"][0]["dh"].update(alpha=d["joints"][0]["dh"].pop("alpha_deg")),
+            "joints\\[1\\].dh.alpha: unknown key 'alpha'; did you mean 'alpha_deg'",
+        ),
         (lambda d: d["joints"][0].update(workspace_deg=[-170.0, 0.0]), "outside the joint"),
         (lambda d: d.update(joints=[]), "joints: wrong type"),
         (lambda d: d.update(gravity=[0.0, -9.81]), "gravity: wrong type"),

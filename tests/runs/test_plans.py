@@ -77,7 +77,8 @@ STABILITY = '"qft.stability" = [1.5, 1.6]'
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
-        (("samples = 5", "sampels = 5"), r"plan\.toml: sampels: unknown key"),
+        (("samples = 5", "sampels = 5"),
+         r"plan\.toml: sampels: unknown key 'sampels'; did you mean 'samples'\? \(valid keys: "),
         (("problems/*.toml", "nowhere/*.toml"), r"plan\.toml: problems: no problem file matches"),
         (("[1.5, 1.6]", "[1.5, -1]"), r"qft\.stability"),
         (("[1.5, 1.6]", "[]"), r"plan\.toml: grid\.qft\.stability: empty value list"),

@@ -119,7 +119,8 @@ def test_a_nested_option_dimension_reaches_its_group(make_space):
          r"bad\.toml: space\.options\.seed: wrong type"),
         (('method = "qft"', 'method = "reference"'), r"bad\.toml: method: unknown method"),
         (("seed = 3", 'seed = 3\nkind = "grid"'), r"bad\.toml: sampler\.kind: unknown value"),
-        (("trials = 1", "trails = 1"), r"bad\.toml: trails: unknown key"),
+        (("trials = 1", "trails = 1"),
+         r"bad\.toml: trails: unknown key 'trails'; did you mean 'trials'"),
         (('loop = "main"', 'loop = "mian"'), r"bad\.toml: loop: no loop 'mian'"),
     ],
 )  # fmt: skip
