@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from tuner import settings
-from tuner.errors import SpecError
+from tuner.errors import SpecError, nearest
 from tuner.lti import poly
 from tuner.lti.tf import TF, Rational
 
@@ -221,8 +221,7 @@ class _Checker(ast.NodeVisitor):
         elif node.id == "exp":
             raise self.fail("exp is a function: write exp(-tau*s)")
         else:
-            known = ", ".join(sorted(self.allowed | {"s"}))
-            raise self.fail(f"unknown name {node.id!r} (known: {known})")
+            raise self.fail(f"unknown name {node.id!r}{_nearest(node.id, self.allowed)}")
 
     def visit_UnaryOp(self, node: ast.UnaryOp) -> None:
         if not isinstance(node.op, (ast.UAdd, ast.USub)):
@@ -251,6 +250,15 @@ class _Checker(ast.NodeVisitor):
         self._in_delay += 1
         self.visit(node.args[0])
         self._in_delay -= 1
+
+
+def _nearest(name: str, allowed: frozenset[str]) -> str:
+    """The hint after an unknown name: the nearest parameter, and the names known."""
+    if not allowed:
+        return " (known: s; no parameters are declared)"
+    near = nearest(name, allowed)
+    hint = f"; did you mean {near!r}?" if near else ""
+    return f"{hint} (known: {', '.join(sorted(allowed | {'s'}))})"
 
 
 def _integer_exponent(node: ast.expr, fail) -> int:
