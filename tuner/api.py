@@ -42,6 +42,7 @@ from tuner.errors import SpecError
 from tuner.harness import layouts, output
 from tuner.harness import reproduce as reproduction
 from tuner.harness import run as harness
+from tuner.harness.finished import Finished
 from tuner.harness.records import read_records
 from tuner.harness.score import compare as score_designs
 from tuner.harness.score import score
@@ -254,9 +255,11 @@ def bench(
     seed: int | None = None,
     loops: Sequence[str] | None = None,
     log: Callable[[str], None] = harness.silent,
+    partial: str | Path | None = None,
+    resume: bool = False,
 ) -> harness.Result:
-    """Every method on every loop, scored alike (:func:`tuner.harness.run.run`; nothing is
-    written: see :func:`write_results`).
+    """Every method on every loop, scored alike (:func:`tuner.harness.run.run`; the results
+    are written by :func:`write_results`).
 
     Parameters
     ----------
@@ -272,6 +275,12 @@ def bench(
         Loop names (default: all).
     log
         Called with a line of progress now and then (default: nothing is said).
+    partial
+        A folder where each (loop, method) step's records and designs are kept as it finishes
+        (``tuner bench`` uses ``OUT/.partial``, which :func:`write_results` removes).
+    resume
+        Take the steps kept in ``partial`` with the same problem, loop spec, options and seeds
+        instead of running them again; without it, ``partial`` is emptied first.
 
     Examples
     --------
@@ -284,9 +293,11 @@ def bench(
     >>> [(r["design"], r["certified"]) for r in result.records]
     [('paper_qft', False), ('paper_hinf', False)]
     """
+    finished = None if partial is None else Finished.open(partial, resume=resume)
     return harness.run(
-        problem, methods, options=options, samples=samples, seed=seed, loops=loops, log=log
-    )
+        problem, methods, options=options, samples=samples, seed=seed, loops=loops, log=log,
+        finished=finished,
+    )  # fmt: skip
 
 
 def write_results(
@@ -296,18 +307,29 @@ def write_results(
     command: str = "tuner.api.bench",
     plots: bool = True,
     log: Callable[[str], None] = harness.silent,
+    robot: Any = None,
 ) -> list[Path]:
-    """Write a :func:`bench` result into the folder ``out``, every file atomically: the records
-    (``records.jsonl``, for :func:`table`), a manifest, tables (Markdown, LaTeX, CSV) in every
-    layout, figures (unless ``plots`` is false) and a README saying what beat what and how to
-    regenerate it (``command``). Returns the written files."""
+    """Write a :func:`bench` result into the folder ``out``: the records (``records.jsonl``,
+    for :func:`table`), a manifest, tables (Markdown, LaTeX, CSV) in every layout, figures
+    (unless ``plots`` is false), with a ``robot`` (:func:`load_robot`) the nonlinear
+    validation's records (see :func:`robot_records`), and a README saying what beat what and
+    how to regenerate it (``command``). The folder is replaced as a whole or not at all (an
+    existing one must be an earlier output: it holds ``manifest.json``). Returns the written
+    files."""
     from tuner.harness import figures as drawn
 
     def draw(folder: Path) -> list[Path]:
         log("figures")
         return drawn.write_bench_figures(result.problem, result.designs, result.records, folder)
 
-    return output.write(result, out, command=command, figures=draw if plots else None)
+    def validate(folder: Path) -> list[Path]:
+        log(f"validating every method's joint designs on {robot.name}")
+        return robot_records(robot, result.problem, result, folder)
+
+    return output.write(
+        result, out, command=command, figures=draw if plots else None,
+        extra=validate if robot is not None else None,
+    )  # fmt: skip
 
 
 def table(

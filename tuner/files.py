@@ -1,12 +1,20 @@
-"""Atomic file output: a result file is either complete or absent, never half-written."""
+"""Safe file output: a result file is either complete or absent, never half-written; an output
+folder is replaced as a whole or not at all; every output location is checked before anything
+runs; files and folders get the modes the umask asks for, as ``open`` and ``mkdir`` give them.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import hashlib
 import json
 import math
 import os
+import shutil
 import tempfile
 import tomllib
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,12 +46,21 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
         raise SpecError(f"not valid TOML ({exc})", source=str(path)) from None
 
 
+def _umask() -> int:
+    """The process's umask (read by setting it and setting it back: there is no getter)."""
+    mask = os.umask(0o077)
+    os.umask(mask)
+    return mask
+
+
 def write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (temporary file in the same folder, then rename)."""
+    """Write ``text`` to ``path`` atomically (temporary file in the same folder, then rename),
+    with the mode ``open`` would give a new file (0o666 less the umask)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(handle, 0o666 & ~_umask())  # mkstemp makes it 0600, whatever the umask
         with os.fdopen(handle, "w", encoding="utf-8") as stream:
             stream.write(text)
         os.replace(temporary, path)
@@ -69,3 +86,141 @@ def json_safe(value: Any) -> Any:
 def dumps(value: Any) -> str:
     """Strict JSON text of ``value`` (non-finite floats as null), indented, newline-terminated."""
     return json.dumps(json_safe(value), indent=2, allow_nan=False) + "\n"
+
+
+def digest(value: Any) -> str:
+    """A stable SHA-256 hex digest of plain data (and of dataclasses, sets and mappings in it):
+    the same value gives the same digest in every process (sets are sorted, keys too)."""
+    text = json.dumps(value, sort_keys=True, separators=(",", ":"), default=_canonical)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _canonical(value: Any) -> Any:
+    """``value`` as JSON data for :func:`digest`: a dataclass as the fields its equality
+    compares (named by its type), a set sorted, a mapping as a dict; anything else is refused."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        fields = {f.name: getattr(value, f.name) for f in dataclasses.fields(value) if f.compare}
+        return {"__type__": type(value).__name__, **fields}
+    if isinstance(value, (set, frozenset)):
+        return sorted(value, key=lambda item: json.dumps(item, sort_keys=True, default=_canonical))
+    if hasattr(value, "items") and callable(value.items):
+        return dict(value.items())
+    if hasattr(value, "tolist") and callable(value.tolist):  # numpy arrays and scalars
+        return value.tolist()
+    raise TypeError(f"cannot digest a {type(value).__name__}")
+
+
+def check_writable(path: str | Path, what: str, *, folder: bool = False) -> Path:
+    """Check, creating nothing, that ``path`` can be written as a file (or, with ``folder``, as
+    a folder to write files into): it is not the wrong kind of thing, and it or its nearest
+    existing parent folder is writable. ``what`` names it in the message (e.g. ``--out``).
+
+    Raises
+    ------
+    SpecError
+        Naming the path and the reason.
+    """
+    path = Path(path)
+    kind = "a folder" if folder else "a file"
+    if path.exists():
+        if folder and not path.is_dir():
+            raise SpecError(f"{what}: is a file, expected a folder", source=str(path))
+        if not folder and path.is_dir():
+            raise SpecError(f"{what}: is a folder, expected a file", source=str(path))
+        if not os.access(path, os.W_OK | (os.X_OK if folder else 0)):
+            raise SpecError(f"{what}: not writable", source=str(path))
+        return path
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise SpecError(f"{what}: cannot create {kind} here, {parent} is a file", source=str(path))
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise SpecError(f"{what}: cannot create {kind} here, {parent} is not writable",
+                        source=str(path))  # fmt: skip
+    return path
+
+
+def check_replaceable(
+    out: str | Path, what: str, *, marker: str | None = None, allowed: Sequence[str] = ()
+) -> Path:
+    """Check, creating nothing, that :func:`replace_folder` may replace the folder ``out``: it
+    is writable (:func:`check_writable`) and, if it exists and ``marker`` is given, it holds
+    ``marker`` (the file that shows it is an earlier output of the same kind) or nothing but
+    the names ``allowed`` (so that a folder of the user's is never swept away).
+
+    Raises
+    ------
+    SpecError
+        Naming the folder and the reason.
+    """
+    out = check_writable(out, what, folder=True)
+    if out.is_dir() and marker is not None and not (out / marker).exists():
+        strange = sorted(p.name for p in out.iterdir() if p.name not in allowed)
+        if strange:
+            raise SpecError(
+                f"{what}: holds files that are not an earlier output of this command (no "
+                f"{marker}), and the folder is replaced as a whole",
+                source=str(out),
+                expected="a new or empty folder, or an earlier output folder",
+                got=strange[:5],
+            )
+    return out
+
+
+@contextlib.contextmanager
+def replace_folder(
+    out: str | Path, *, marker: str | None = None, keep: Sequence[str] = (),
+    allowed: Sequence[str] = (),
+) -> Iterator[Path]:  # fmt: skip
+    """Replace the folder ``out`` as a whole or not at all: yields a new staging folder beside
+    it to write the whole output into; when the block ends, the staging folder takes the place
+    of ``out`` (the old folder is renamed aside, the new one in, the old one removed). If the
+    block raises (Ctrl-C too), ``out`` is left as it was and the staging folder is removed.
+
+    Parameters
+    ----------
+    out
+        The output folder (made if absent; see :func:`check_replaceable` for ``marker``).
+    marker, allowed
+        An existing ``out`` must hold ``marker`` or only the names ``keep`` and ``allowed``.
+    keep
+        Names in the old folder carried over into the new one unless the block wrote them
+        (e.g. a batch's per-task records).
+    """
+    out = check_replaceable(out, "output folder", marker=marker, allowed=(*keep, *allowed))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".new"))
+    try:
+        os.chmod(staging, 0o777 & ~_umask())  # mkdtemp makes it 0700, whatever the umask
+        yield staging
+        _swap(out, staging, keep)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)  # gone already if the swap went through
+
+
+def _swap(out: Path, staging: Path, keep: Sequence[str]) -> None:
+    """Put ``staging`` in the place of ``out``, carrying ``keep`` over from the old folder."""
+    if not out.exists():
+        os.rename(staging, out)
+        return
+    carried = [n for n in keep if (out / n).exists() and not (staging / n).exists()]
+    for name in carried:
+        os.rename(out / name, staging / name)
+    aside = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".old"))
+    try:
+        os.rename(out, aside / out.name)
+    except BaseException:
+        for name in carried:  # the old folder stays as it was
+            os.rename(staging / name, out / name)
+        aside.rmdir()
+        raise
+    try:
+        os.rename(staging, out)
+    except BaseException:
+        os.rename(aside / out.name, out)
+        for name in carried:
+            os.rename(staging / name, out / name)
+        raise
+    finally:
+        shutil.rmtree(aside, ignore_errors=True)

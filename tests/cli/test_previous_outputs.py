@@ -10,7 +10,10 @@ problem, apart from timings and the changes the redesign documents (``docs/metho
 - ``tuner design --help`` lists the method flags in the registry's order, and ``--integrator``
   and ``--filter`` say which methods read them;
 - the summary table shows ``scope``, ``certified`` (in scope) and ``all specs``; the versus
-  table ``all specs`` for both designs.
+  table ``all specs`` for both designs;
+- issue 16 (safe files): ``tuner design --out`` states its one rule (a ``.json`` path is one
+  design's file, anything else a folder); ``tuner bench`` gains ``--resume`` and its ``--out``
+  says the folder is replaced as a whole (``help/bench.txt`` regenerated).
 """
 
 from __future__ import annotations
@@ -36,6 +39,9 @@ COMMANDS = [p.stem for p in sorted((GOLDEN / "help").glob("*.txt"))]
 CHANGED_HELP = {
     "--integrator": "lead-lag (qft), order-N (hinf-robust): add an integrator",
     "--filter FILTER": "pid-filter (qft), pid (hinf-robust): fixed derivative filter N",
+    "--out OUT": "also write the records here: a path ending in .json is the one design's file "
+    "(one loop, no --compare); any other path (or an existing folder) is a folder that gets "
+    "LOOP.json per loop (and comparison.json, README.md with --compare)",
 }
 
 

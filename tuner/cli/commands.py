@@ -17,10 +17,14 @@ from tuner.cli.parser import method_flags
 from tuner.designers import DESIGNERS, designer
 from tuner.designs import Design, Status
 from tuner.errors import SpecError
+from tuner.harness import output
+from tuner.harness.finished import PARTIAL
 from tuner.report import texts
 from tuner.spec.problem import Loop, Problem
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: The file that marks a ``tuner reproduce --out`` folder (an earlier one is replaced).
+REPRODUCTION = "reproduction.json"
 
 
 def note(message: str) -> None:
@@ -85,6 +89,7 @@ def design(args: argparse.Namespace) -> int:
     loops = [problem.loop(name) for name in names]
     method = designer(args.method)
     options = method.options(design_options(args)).to_dict()  # checked before anything runs
+    as_file = _check_design_outputs(args, len(loops))
     documents, comparisons = [], []
     for loop in loops:
         note(f"designing {loop.name} ...")
@@ -99,7 +104,7 @@ def design(args: argparse.Namespace) -> int:
         if not args.json:
             print("\n".join(method.lines(loop, record)))
     if args.out is not None:
-        _write_designs(args, problem, documents, comparisons, several=len(loops) > 1)
+        _write_designs(args, problem, documents, comparisons, as_file=as_file)
     if args.json:
         output: Any = documents[0] if len(documents) == 1 else documents
         if comparisons:
@@ -130,11 +135,37 @@ def design_options(args: argparse.Namespace) -> dict[str, Any]:
     return chosen.options_from_flags(given)
 
 
+def out_is_file(out: Path) -> bool:
+    """The rule of ``tuner design --out``: a path ending in ``.json`` that is not an existing
+    folder is the one design's file; anything else is a folder (of ``LOOP.json`` files)."""
+    return out.suffix.lower() == ".json" and not out.is_dir()
+
+
+def _check_design_outputs(args: argparse.Namespace, loops: int) -> bool:
+    """Check ``--out`` and ``--plot`` before anything runs (:func:`out_is_file`: a file only
+    for one loop without --compare); whether ``--out`` is a file."""
+    if args.plot is not None:
+        files.check_writable(args.plot, "--plot", folder=True)
+    if args.out is None:
+        return False
+    as_file = out_is_file(args.out)
+    if as_file and (loops > 1 or args.compare):
+        why = f"{loops} loops" if loops > 1 else "--compare"
+        raise SpecError(
+            f"--out: a .json path is the file of one design, but this run writes several ({why})",
+            source=str(args.out),
+            expected="a folder (a path not ending in .json): it gets LOOP.json per loop"
+            + (", comparison.json and README.md" if args.compare else ""),
+        )
+    files.check_writable(args.out, "--out", folder=not as_file)
+    return as_file
+
+
 def _write_designs(
-    args: argparse.Namespace, problem: Problem, documents: list, comparisons: list, several: bool
+    args: argparse.Namespace, problem: Problem, documents: list, comparisons: list, as_file: bool
 ) -> None:
     out = args.out
-    if not several and not comparisons:
+    if as_file:
         files.write_text(out, files.dumps(documents[0]))
         note(f"wrote {out}")
         return
@@ -157,6 +188,8 @@ def _write_designs(
 
 def reproduce(args: argparse.Namespace) -> int:
     """``tuner reproduce``: a paper's published tables recomputed."""
+    if args.out is not None:
+        files.check_replaceable(args.out, "--out", marker=REPRODUCTION)
     reproduction, records = api.reproduce(args.name)
     if args.json and args.out is None:
         sys.stdout.write(files.dumps(records))
@@ -165,13 +198,14 @@ def reproduce(args: argparse.Namespace) -> int:
     text = texts.reproduction_text(reproduction, records, certificates)
     if args.out is not None:
         command = f"tuner reproduce {Path(reproduction.source).stem} --out {args.out}"
-        files.write_text(args.out / "reproduction.json", files.dumps(records))
-        files.write_text(args.out / "certificates.json", files.dumps(certificates))
-        files.write_text(
-            args.out / "README.md",
-            f"# Reproduction of {Path(reproduction.source).name}\n\n"
-            f"Regenerate with `{command}` (or `make demo`).\n\n```\n{text}\n```\n",
-        )
+        with files.replace_folder(args.out, marker=REPRODUCTION) as staging:
+            files.write_text(staging / REPRODUCTION, files.dumps(records))
+            files.write_text(staging / "certificates.json", files.dumps(certificates))
+            files.write_text(
+                staging / "README.md",
+                f"# Reproduction of {Path(reproduction.source).name}\n\n"
+                f"Regenerate with `{command}` (or `make demo`).\n\n```\n{text}\n```\n",
+            )
         note(f"wrote reproduction.json, certificates.json, README.md in {args.out}")
     sys.stdout.write(files.dumps(records) if args.json else text + "\n")
     return EXIT_OK
@@ -188,17 +222,20 @@ def bench(args: argparse.Namespace) -> int:
     if args.methods is not None:
         methods = [name.strip() for name in args.methods.split(",") if name.strip()]
     out = args.out if args.out is not None else Path("results") / problem.name
+    files.check_replaceable(out, "--out", marker=output.MANIFEST, allowed=(PARTIAL,))
+    robot = api.load_robot(args.robot) if args.robot is not None else None
     log = progress("bench")
-    result = api.bench(
-        problem, methods, samples=args.samples, seed=args.seed, loops=args.loop, log=log
-    )
+    try:
+        result = api.bench(
+            problem, methods, samples=args.samples, seed=args.seed, loops=args.loop, log=log,
+            partial=out / PARTIAL, resume=args.resume,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        log(f"interrupted; the finished designs are in {out / PARTIAL}: add --resume to skip them")
+        raise
     written = api.write_results(
-        result, out, command=command_line(args), plots=not args.no_plots, log=log
+        result, out, command=command_line(args), plots=not args.no_plots, log=log, robot=robot
     )
-    if args.robot is not None:
-        robot = api.load_robot(args.robot)
-        log(f"validating every method's joint designs on {robot.name}")
-        written += api.robot_records(robot, problem, result, out)
     log(f"wrote {len(written)} file(s) into {out}")
     print(api.table(result.records), end="")
     return EXIT_OK

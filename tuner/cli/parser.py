@@ -97,7 +97,11 @@ def add_design(commands, handlers: dict[str, Handler]) -> None:
             )  # fmt: skip
     _json(sub, "print the JSON record only")
     sub.add_argument(
-        "--out", type=Path, help="also write the record here (JSON; a folder for several loops)"
+        "--out",
+        type=Path,
+        help="also write the records here: a path ending in .json is the one design's file (one "
+        "loop, no --compare); any other path (or an existing folder) is a folder that gets "
+        "LOOP.json per loop (and comparison.json, README.md with --compare)",
     )
     sub.add_argument(
         "--compare", action="store_true", help="score the design beside the loop's references"
@@ -163,10 +167,20 @@ def add_bench(commands, handlers: dict[str, Handler]) -> None:
         "--methods", help="comma-separated methods (default: every available one, and reference)"
     )
     sub.add_argument("--loop", action="append", help="loop name (repeatable; default: all)")
-    sub.add_argument("--out", type=Path, help="output folder (default: results/PROBLEM_NAME)")
+    sub.add_argument(
+        "--out",
+        type=Path,
+        help="output folder, replaced as a whole (default: results/PROBLEM_NAME)",
+    )
     sub.add_argument("--samples", type=int, help="random plants scored per loop")
     sub.add_argument("--seed", type=int, help="seed of the random plants")
     sub.add_argument("--no-plots", action="store_true", help="write no figures")
+    sub.add_argument(
+        "--resume",
+        action="store_true",
+        help="skip the designs an interrupted run finished (kept in OUT/.partial) with the same "
+        "problem, options and seeds",
+    )
     sub.add_argument(
         "--robot",
         type=Path,

@@ -11,11 +11,17 @@ from tuner.cli.commands import EXIT_FAILED, EXIT_OK, command_line, note
 from tuner.errors import SpecError
 from tuner.report import texts
 
+#: The file that marks a ``tuner simulate --out`` folder (an earlier one is replaced).
+VALIDATION = "validation.json"
+
 
 def identify(args: argparse.Namespace) -> int:
     """``tuner identify``: fit each joint's plant from simulated voltage steps."""
     from tuner.robot import identify as identification
 
+    if args.out is not None:
+        files.check_writable(args.out, "--out")
+        files.check_writable(args.out.with_suffix(".json"), "--out (the fits beside it)")
     robot = api.load_robot(args.robot)
     result = identification.identify(
         robot,
@@ -50,6 +56,10 @@ def simulate(args: argparse.Namespace) -> int:
     settle."""
     from tuner.robot import validation as simulation
 
+    if args.out is not None:
+        files.check_replaceable(args.out, "--out", marker=VALIDATION)
+    if args.plot is not None:
+        files.check_writable(args.plot, "--plot", folder=True)
     robot = api.load_robot(args.robot)
     designs = [api.as_design(path) for path in _design_files(args.designs)]
     problem = api.load(args.problem) if args.problem else None
@@ -78,15 +88,16 @@ def _given(value, default):
 
 
 def _write_validation(args: argparse.Namespace, robot: str, validation, text: str) -> None:
-    files.write_text(args.out / "validation.json", files.dumps(validation.to_dict()))
-    files.write_text(
-        args.out / "README.md",
-        f"# Nonlinear validation on {robot}\n\nRegenerate with `{command_line(args)}` (or `make "
-        f"robot`).\n\nEvery designed joint on the full coupled model (pinocchio), all at "
-        f"once, voltage limits on; `linear` columns: the same run on the identified nominal "
-        f"plants without limits. Integration: solve_ivp {settings.SIM_METHOD}, rtol "
-        f"{settings.SIM_RTOL:g}, atol {settings.SIM_ATOL:g}.\n\n```\n{text}\n```\n",
-    )
+    with files.replace_folder(args.out, marker=VALIDATION) as staging:
+        files.write_text(staging / VALIDATION, files.dumps(validation.to_dict()))
+        files.write_text(
+            staging / "README.md",
+            f"# Nonlinear validation on {robot}\n\nRegenerate with `{command_line(args)}` (or "
+            f"`make robot`).\n\nEvery designed joint on the full coupled model (pinocchio), "
+            f"all at once, voltage limits on; `linear` columns: the same run on the identified "
+            f"nominal plants without limits. Integration: solve_ivp {settings.SIM_METHOD}, rtol "
+            f"{settings.SIM_RTOL:g}, atol {settings.SIM_ATOL:g}.\n\n```\n{text}\n```\n",
+        )
     note(f"wrote validation.json and README.md in {args.out}")
 
 

@@ -7,7 +7,7 @@ import contextlib
 import sys
 from pathlib import Path
 
-from tuner import api
+from tuner import api, files
 from tuner.cli.commands import EXIT_OK, command_line
 from tuner.errors import SpecError
 
@@ -49,6 +49,7 @@ def sweep(args: argparse.Namespace) -> int:
     trials.check_trials(args.trials, args.timeout)
     chosen = space.load(args.space)
     out = args.out if args.out is not None else Path("results") / "sweep" / chosen.name
+    files.check_writable(out, "--out", folder=True)
     storage = args.storage or study.default_storage(out)
     command = command_line(args)
     try:

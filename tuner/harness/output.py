@@ -10,6 +10,7 @@ from typing import Any
 
 from tuner import files
 from tuner.harness import layouts
+from tuner.harness.finished import PARTIAL
 from tuner.harness.records import records_text
 from tuner.harness.run import REFERENCE, Result
 from tuner.report.tables import SUFFIXES
@@ -24,27 +25,37 @@ def write(
     *,
     command: str,
     figures: Callable[[Path], list[Path]] | None = None,
+    extra: Callable[[Path], list[Path]] | None = None,
 ) -> list[Path]:
     """Write records, manifest, tables (Markdown, LaTeX, CSV; every layout) and a README into
-    ``out``, and the figures ``figures(out / "figures")`` draws, if given.
+    ``out``, the figures ``figures(out / "figures")`` draws and the files ``extra(out)`` writes,
+    if given.
+
+    The folder is replaced as a whole or not at all (:func:`tuner.files.replace_folder`): an
+    interrupt, or an error of ``figures`` or ``extra``, leaves an earlier output folder as it
+    was. An existing ``out`` must be an earlier output (it holds ``manifest.json``), or hold
+    nothing but a run's finished steps (``.partial``), which go with the old folder.
 
     Returns
     -------
     list of pathlib.Path
-        The written files.
+        The written files (in ``out``).
     """
     out = Path(out)
-    tic = time.perf_counter()
-    written, stored = write_records(out, RECORDS, result.records, layouts.LAYOUTS)
-    result.timings["tables"] = time.perf_counter() - tic
-    if figures is not None:
+    with files.replace_folder(out, marker=MANIFEST, allowed=(PARTIAL,)) as staging:
         tic = time.perf_counter()
-        written += figures(out / "figures")
-        result.timings["plots"] = time.perf_counter() - tic
-    manifest = {**result.manifest, "command": command, "timings": result.timings}
-    written.append(files.write_text(out / MANIFEST, files.dumps(manifest)))
-    written.append(files.write_text(out / README, readme(result, stored, command)))
-    return written
+        written, stored = write_records(staging, RECORDS, result.records, layouts.LAYOUTS)
+        result.timings["tables"] = time.perf_counter() - tic
+        if figures is not None:
+            tic = time.perf_counter()
+            written += figures(staging / "figures")
+            result.timings["plots"] = time.perf_counter() - tic
+        if extra is not None:
+            written += extra(staging)
+        manifest = {**result.manifest, "command": command, "timings": result.timings}
+        written.append(files.write_text(staging / MANIFEST, files.dumps(manifest)))
+        written.append(files.write_text(staging / README, readme(result, stored, command)))
+    return [out / path.relative_to(staging) for path in written]
 
 
 def write_records(

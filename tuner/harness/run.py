@@ -19,6 +19,7 @@ from tuner.designers import DESIGNERS, designer
 from tuner.designers.options import Options
 from tuner.designs import Design, Status
 from tuner.errors import SpecError, UnsupportedProblem
+from tuner.harness.finished import Finding, Finished, step_key
 from tuner.harness.manifest import manifest
 from tuner.harness.score import score
 from tuner.spec.problem import Loop, Problem
@@ -94,6 +95,7 @@ def run(
     seed: int | None = None,
     loops: Sequence[str] | None = None,
     log: Callable[[str], None] = silent,
+    finished: Finished | None = None,
 ) -> Result:
     """Design every loop with every method and score every design alike.
 
@@ -111,6 +113,10 @@ def run(
         Loop names (default: all, in the problem's order).
     log
         Receives one progress line per step.
+    finished
+        Where each (loop, method) step's records and designs are recorded as it finishes; a
+        step recorded there already (same problem, loop spec, options and seeds) is taken from
+        it, not run again (see :mod:`tuner.harness.finished`).
 
     Returns
     -------
@@ -126,12 +132,19 @@ def run(
     steps = [(loop, name) for loop in selected for name in chosen]
     for step, (loop, name) in enumerate(steps, start=1):
         log(f"[{step}/{len(steps)}] {loop.name}: {name} ...")
-        for outcome in _designs(loop, name, typed.get(name)):
-            record = _record(problem, loop, outcome, samples, seed)
-            if outcome.design is not None and outcome.design.status is not Status.FAILED:
-                result.designs[loop.name][outcome.label] = outcome.design
+        key = step_key(problem, loop, name, typed.get(name), samples=samples, seed=seed)
+        findings = finished.get(key) if finished is not None else None
+        before = findings is not None
+        if findings is None:
+            findings = _findings(problem, loop, name, typed.get(name), samples, seed)
+            if finished is not None:
+                finished.put(key, findings)
+        for label, record, design in findings:
+            if design is not None:
+                result.designs[loop.name][label] = design
             result.records.append(record)
-            log(f"[{step}/{len(steps)}] {loop.name}: {outcome.label} {_verdict(record)}")
+            again = " (finished before, not run again)" if before else ""
+            log(f"[{step}/{len(steps)}] {loop.name}: {label} {_verdict(record)}{again}")
     result.timings = {
         "design": sum(r["timings"]["design"] for r in result.records),
         "score": sum(r["timings"]["score"] for r in result.records),
@@ -142,6 +155,21 @@ def run(
         problem, chosen, typed, samples=samples, seed=seed, loops=names, available=available()
     )
     return result
+
+
+def _findings(
+    problem: Problem, loop: Loop, name: str, options: Options | None, samples: int | None,
+    seed: int | None,
+) -> list[Finding]:  # fmt: skip
+    """Every design method ``name`` gives on ``loop``, scored: label, record, and the design
+    (None if the method gave none, or its solver broke down)."""
+    found = []
+    for outcome in _designs(loop, name, options):
+        record = _record(problem, loop, outcome, samples, seed)
+        design = outcome.design
+        usable = design is not None and design.status is not Status.FAILED
+        found.append((outcome.label, record, design if usable else None))
+    return found
 
 
 @dataclass(frozen=True)

@@ -115,6 +115,7 @@ def run(
         For fewer than one worker, or earlier task records without ``resume``.
     """
     executors.check_workers(workers)
+    check_out(out)
     folder = Path(out) / TASKS
     done = done_tasks(folder, plan)
     if done and not resume:
@@ -137,6 +138,12 @@ def run(
         records, finished, len(plan.tasks) - len(pending), time.perf_counter() - started,
         executors.describe(workers, scheduler),
     )  # fmt: skip
+
+
+def check_out(out: str | Path) -> Path:
+    """Check, before anything runs, that the output folder ``out`` can be written and replaced
+    by :func:`write` (it is new, an earlier batch's output, or holds only ``tasks/``)."""
+    return files.check_replaceable(out, "--out", marker=output.MANIFEST, allowed=(TASKS,))
 
 
 def done_tasks(folder: Path, plan: Plan) -> dict[str, dict[str, Any]]:
@@ -172,7 +179,8 @@ def progress(message: str) -> None:
 
 def write(plan: Plan, outcome: Outcome, out: str | Path, *, command: str) -> list[Path]:
     """Write the records (JSON lines), the harness's tables, a manifest and a README into
-    ``out``, every file atomically.
+    ``out``, replacing the folder as a whole or not at all (:func:`tuner.files.replace_folder`;
+    the per-task records in ``tasks/`` are kept, for ``--resume``).
 
     Returns
     -------
@@ -180,11 +188,15 @@ def write(plan: Plan, outcome: Outcome, out: str | Path, *, command: str) -> lis
         The written files.
     """
     out = Path(out)
-    written, stored = output.write_records(out, output.RECORDS, outcome.records, layouts.LAYOUTS)
-    text = files.dumps(manifest(plan, outcome, command))
-    written.append(files.write_text(out / output.MANIFEST, text))
-    written.append(files.write_text(out / output.README, readme(plan, outcome, stored, command)))
-    return written
+    with files.replace_folder(out, marker=output.MANIFEST, keep=(TASKS,)) as staging:
+        written, stored = output.write_records(
+            staging, output.RECORDS, outcome.records, layouts.LAYOUTS
+        )
+        text = files.dumps(manifest(plan, outcome, command))
+        written.append(files.write_text(staging / output.MANIFEST, text))
+        text = readme(plan, outcome, stored, command)
+        written.append(files.write_text(staging / output.README, text))
+    return [out / path.relative_to(staging) for path in written]
 
 
 def manifest(plan: Plan, outcome: Outcome, command: str) -> dict[str, Any]:

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tuner import settings, toml
+from tuner import files, settings, toml
 from tuner.designers import DESIGNERS
 from tuner.designers.options import Options
 from tuner.errors import SpecError
@@ -140,8 +140,7 @@ class Task:
     @property
     def id(self) -> str:
         """A stable short hash of :attr:`key` (the task's file name)."""
-        text = json.dumps(self.key, sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(text.encode()).hexdigest()[: settings.BATCH_ID_LENGTH]
+        return files.digest(self.key)[: settings.BATCH_ID_LENGTH]
 
 
 @dataclass(frozen=True)

@@ -92,15 +92,19 @@ def report(study: optuna.Study, out: str | Path, *, command: str, storage: str) 
     out = Path(out)
     written = [files.write_text(out / TRIALS, render(rows_table(rows(study)), "csv"))]
     names = objectives(study)
-    for trial in best(study):
-        record = {
-            **trial.user_attrs[RESULT]["design"],
-            "trial": trial.number,
-            "params": trial.params,
-            "objectives": dict(zip(names, trial.values, strict=True)),
-        }
-        path = out / BEST / f"trial-{trial.number:04d}.json"
-        written.append(files.write_text(path, files.dumps(record)))
+    # best/ is replaced as a whole: no design of an earlier report stays (the study's database
+    # may share ``out``, so only this folder is replaced, not ``out``).
+    with files.replace_folder(out / BEST) as staging:
+        for trial in best(study):
+            record = {
+                **trial.user_attrs[RESULT]["design"],
+                "trial": trial.number,
+                "params": trial.params,
+                "objectives": dict(zip(names, trial.values, strict=True)),
+            }
+            name = f"trial-{trial.number:04d}.json"
+            files.write_text(staging / name, files.dumps(record))
+            written.append(out / BEST / name)
     written.append(files.write_text(out / README, summary(study, storage, command=command)))
     return written
 

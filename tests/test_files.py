@@ -1,0 +1,172 @@
+"""tuner.files: atomic files with the umask's modes, stable digests, output locations checked
+before anything runs, and output folders replaced as a whole or not at all."""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import stat
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tuner import files
+from tuner.errors import SpecError
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@contextlib.contextmanager
+def umask(mask: int):
+    previous = os.umask(mask)
+    try:
+        yield
+    finally:
+        os.umask(previous)
+
+
+def mode(path: Path) -> int:
+    return stat.S_IMODE(path.stat().st_mode)
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o077, 0o002, 0o027])
+def test_written_files_and_staging_folders_get_the_modes_the_umask_asks_for(tmp_path, mask):
+    with umask(mask):
+        written = files.write_text(tmp_path / "sub" / "a.json", "{}\n")
+        with files.replace_folder(tmp_path / "out") as staging:
+            files.write_text(staging / "b.txt", "b\n")
+        # What open() and mkdir() give under the same umask.
+        (tmp_path / "reference").mkdir()
+        with open(tmp_path / "reference.txt", "w") as stream:
+            stream.write("x")
+    assert mode(written) == 0o666 & ~mask == mode(tmp_path / "reference.txt")
+    assert mode(tmp_path / "out" / "b.txt") == 0o666 & ~mask
+    assert mode(tmp_path / "out") == 0o777 & ~mask == mode(tmp_path / "reference")
+
+
+def test_an_interrupted_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch):
+    path = files.write_text(tmp_path / "a.txt", "old\n")
+
+    def interrupted(handle, mode):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "fchmod", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        files.write_text(path, "new\n")
+    assert path.read_text() == "old\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+
+
+def test_the_digest_of_plain_data_is_the_sha256_of_its_sorted_compact_json():
+    # A batch's task ids (tuner.runs.plans.Task.id) were this hash: they stay what they were.
+    data = {"b": [1, 2.5, None], "a": {"y": "z", "x": True}}
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    assert files.digest(data) == hashlib.sha256(text.encode()).hexdigest()
+
+
+@pytest.mark.processes
+def test_the_digest_of_a_loop_is_the_same_in_every_process_and_moves_with_its_spec():
+    # A loop holds frozensets (an expression's parameter names), whose order varies with the
+    # string hash seed: the digest must not.
+    script = (
+        "from tuner import api, files; "
+        "p = api.load('problems/manipulator.toml'); print(files.digest(p.loop('joint1')))"
+    )
+    digests = {
+        subprocess.run(
+            [sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, check=True,
+            env={**os.environ, "PYTHONHASHSEED": seed},
+        ).stdout.strip()
+        for seed in ("1", "2", "3")
+    }  # fmt: skip
+    assert len(digests) == 1
+    from tuner import api
+
+    problem = api.load(ROOT / "problems" / "manipulator.toml")
+    assert digests == {files.digest(problem.loop("joint1"))}
+    assert files.digest(problem.loop("joint2")) not in digests
+    with pytest.raises(TypeError, match="cannot digest a object"):
+        files.digest({"x": object()})
+
+
+def test_check_writable_refuses_the_wrong_kind_and_creates_nothing(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    with pytest.raises(SpecError, match=r"file: --out: is a file, expected a folder"):
+        files.check_writable(blocker, "--out", folder=True)
+    with pytest.raises(SpecError, match=r"folder: --out: is a folder, expected a file"):
+        files.check_writable(folder, "--out")
+    with pytest.raises(SpecError, match=r"cannot create a folder here, .*file is a file"):
+        files.check_writable(blocker / "a" / "b", "--plot", folder=True)
+    deep = tmp_path / "new" / "deeper" / "x.json"
+    assert files.check_writable(deep, "--out") == deep
+    assert files.check_writable(blocker, "--out") == blocker
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "folder"]  # nothing made
+
+
+def test_check_writable_names_a_folder_it_may_not_write(tmp_path, monkeypatch):
+    # As root every folder is writable; the refusal is what os.access says.
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    monkeypatch.setattr(os, "access", lambda path, how: Path(path) != locked)
+    with pytest.raises(SpecError, match=r"cannot create a file here, .*locked is not writable"):
+        files.check_writable(locked / "x.json", "--out")
+    with pytest.raises(SpecError, match=r"locked: --out: not writable"):
+        files.check_writable(locked, "--out", folder=True)
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in folder.rglob("*")
+            if p.is_file()}  # fmt: skip
+
+
+def test_replace_folder_replaces_the_whole_folder_and_carries_over_what_it_keeps(tmp_path):
+    out = tmp_path / "out"
+    with files.replace_folder(out, marker="manifest.json") as staging:
+        files.write_text(staging / "manifest.json", "1\n")
+        files.write_text(staging / "stale.txt", "from the first run\n")
+        files.write_text(staging / "tasks" / "t1.json", "{}\n")
+    with files.replace_folder(out, marker="manifest.json", keep=("tasks",)) as staging:
+        files.write_text(staging / "manifest.json", "2\n")
+        files.write_text(staging / "figures" / "a.png", "png\n")
+    assert _tree(out) == {"manifest.json": b"2\n", "figures/a.png": b"png\n",
+                          "tasks/t1.json": b"{}\n"}  # fmt: skip
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no staging or old folder left
+
+
+@pytest.mark.parametrize("failure", [KeyboardInterrupt, RuntimeError])
+def test_a_failing_block_leaves_the_old_folder_as_it_was(tmp_path, failure):
+    out = tmp_path / "out"
+    with files.replace_folder(out, marker="manifest.json") as staging:
+        files.write_text(staging / "manifest.json", "old\n")
+        files.write_text(staging / "tasks" / "t1.json", "{}\n")
+    before = _tree(out)
+    with pytest.raises(failure), files.replace_folder(out, keep=("tasks",)) as staging:
+        files.write_text(staging / "manifest.json", "new\n")
+        files.write_text(staging / "README.md", "new\n")
+        raise failure("stop")
+    assert _tree(out) == before
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+def test_a_folder_of_the_users_is_never_swept_away(tmp_path):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("years of work")
+    refused = pytest.raises(SpecError, match=r"mine: output folder: holds files that are not")
+    with refused, files.replace_folder(mine, marker="manifest.json"):
+        pytest.fail("the block must not run")
+    assert _tree(mine) == {"thesis.tex": b"years of work"}
+    assert [p.name for p in tmp_path.iterdir()] == ["mine"]
+    # An empty folder, or one holding only the allowed names, is replaced.
+    (mine / "thesis.tex").unlink()
+    (mine / ".partial").mkdir()
+    with files.replace_folder(mine, marker="manifest.json", allowed=(".partial",)) as staging:
+        files.write_text(staging / "manifest.json", "{}\n")
+    assert _tree(mine) == {"manifest.json": b"{}\n"} and not (mine / ".partial").exists()
