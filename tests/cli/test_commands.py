@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from tuner.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, main
+from tuner.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, main
+from tuner.designers.qft import QFT
 
 ROOT = Path(__file__).resolve().parents[2]
 MANIPULATOR = str(ROOT / "problems" / "manipulator.toml")
@@ -283,3 +284,128 @@ def test_bench_and_table_bad_input_exit_2(capsys, argv, message):
     assert code == EXIT_BAD_INPUT
     assert message in err
     assert stdout == ""
+
+
+# --- output locations (issue 16: safe files) -------------------------------------------------
+
+TWO_LOOPS = SIMPLE + SIMPLE.split("\n", 2)[2].replace("loops.main", "loops.other")
+
+
+@pytest.fixture
+def no_design(monkeypatch):
+    """Makes any design a failure of the test: a refusal must come before anything runs."""
+    from tuner import api
+
+    def refused(*args, **kwargs):
+        raise AssertionError("a design ran before the refusal")
+
+    monkeypatch.setattr(api, "design", refused)
+    monkeypatch.setattr(api, "bench", refused)
+    monkeypatch.setattr(api, "reproduce", refused)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--loop", "main", "--compare", "--out", "{tmp}/d.json"],
+         "a .json path is the file of one design, but this run writes several (--compare)"),
+        (["--loop", "all", "--out", "{tmp}/d.json"],
+         "a .json path is the file of one design, but this run writes several (2 loops)"),
+        (["--loop", "main", "--out", "{tmp}/file"], "--out: is a file, expected a folder"),
+        (["--loop", "main", "--out", "{tmp}/file/d.json"], "cannot create a file here"),
+        (["--loop", "main", "--plot", "{tmp}/file/figures"], "--plot: cannot create a folder"),
+    ],
+)  # fmt: skip
+def test_design_refuses_a_contradictory_out_before_designing(
+    capsys, tmp_path, no_design, argv, message
+):
+    problem = tmp_path / "two.toml"
+    problem.write_text(TWO_LOOPS)
+    (tmp_path / "file").write_text("")
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    code, out, err = run(capsys, "design", str(problem), *argv)
+    assert code == EXIT_BAD_INPUT
+    assert message in err and "Traceback" not in err and out == ""
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "two.toml"]  # nothing made
+
+
+def test_design_out_is_a_folder_unless_it_ends_in_json(capsys, tmp_path):
+    # The demo's pattern on a one-loop problem: --out DIR with the figures inside it.
+    problem = tmp_path / "simple.toml"
+    problem.write_text(SIMPLE)
+    out = tmp_path / "DIR"
+    code, _, _ = run(
+        capsys, "design", str(problem), "--loop", "all", "--starts", "1", "--out", str(out),
+        "--plot", str(out / "figures"),
+    )  # fmt: skip
+    assert code == EXIT_OK
+    assert json.loads((out / "main.json").read_text())["status"] == "certified"
+    assert any((out / "figures").glob("*.png"))
+    assert not list(tmp_path.rglob("*.tmp"))
+    # An existing folder is a folder, whatever its name.
+    folder = tmp_path / "designs.json"
+    folder.mkdir()
+    code, _, _ = run(capsys, "design", str(problem), "--loop", "main", "--starts", "1",
+                     "--out", str(folder))  # fmt: skip
+    assert code == EXIT_OK and (folder / "main.json").is_file()
+
+
+def test_bench_refuses_a_folder_of_the_users_before_computing(capsys, tmp_path, no_design):
+    problem = tmp_path / "bench.toml"
+    problem.write_text(BENCH_PROBLEM)
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    code, _, err = run(capsys, "bench", str(problem), "--methods", "reference", "--out", str(mine))
+    assert code == EXIT_BAD_INPUT
+    assert "holds files that are not an earlier output of this command" in err
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+
+
+def test_reproduce_refuses_an_unwritable_out_before_computing(capsys, tmp_path, no_design):
+    (tmp_path / "file").write_text("")
+    code, _, err = run(capsys, "reproduce", "paper", "--out", str(tmp_path / "file" / "sub"))
+    assert code == EXIT_BAD_INPUT and "cannot create a folder here" in err
+
+
+def test_an_interrupted_bench_resumes_without_running_the_finished_designs(
+    capsys, tmp_path, monkeypatch
+):
+    from tuner.designers import DESIGNERS
+    from tuner.harness import run as harness
+
+    problem = tmp_path / "bench.toml"
+    problem.write_text(BENCH_PROBLEM)
+    argv = ["bench", str(problem), "--methods", "qft,reference", "--samples", "3", "--no-plots"]
+    fresh = tmp_path / "fresh"
+    assert run(capsys, *argv, "--out", str(fresh))[0] == EXIT_OK
+    # Ctrl-C while scoring the references: the QFT design is finished and kept.
+    out = tmp_path / "out"
+    score = harness.score
+
+    def interrupted(loop, design, **kwargs):
+        if design.method.startswith("reference"):
+            raise KeyboardInterrupt
+        return score(loop, design, **kwargs)
+
+    monkeypatch.setattr(harness, "score", interrupted)
+    code, _, err = run(capsys, *argv, "--out", str(out))
+    assert code == EXIT_INTERRUPTED and "add --resume to skip them" in err
+    assert len(list((out / ".partial").glob("*.json"))) == 1
+    monkeypatch.setattr(harness, "score", score)
+    monkeypatch.setitem(DESIGNERS, "qft", _Refusing())
+    code, _, err = run(capsys, *argv, "--out", str(out), "--resume")
+    assert code == EXIT_OK and "qft certified" in err and "not run again" in err
+    records = [json.loads(line) for line in (out / "records.jsonl").read_text().splitlines()]
+    previous = [json.loads(line) for line in (fresh / "records.jsonl").read_text().splitlines()]
+    timeless = [[{k: v for k, v in r.items() if k != "timings"} for r in rs]
+                for rs in (records, previous)]  # fmt: skip
+    assert timeless[0] == timeless[1]
+    assert not (out / ".partial").exists()
+
+
+class _Refusing(QFT):
+    """QFT, except that designing anything fails the test (a resumed bench must not)."""
+
+    def design(self, loop, options):
+        raise AssertionError("a finished design was run again")

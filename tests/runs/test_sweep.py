@@ -182,6 +182,13 @@ def _check_report(found, loaded, out, storage, best):
     assert (data.objectives, data.directions) == (["itae", "hf_gain"], ["minimize", "minimize"])
     assert data.front == {best} and data.pareto and len(data.rows) == 3
     assert not (out / "figures").exists()
+    # A report replaces best/ as a whole: a design of an earlier report does not stay.
+    (out / "best" / "trial-9999.json").write_text("{}")
+    (out / "study.db").write_text("the storage shares the folder: left alone")
+    report.report(found, out, command="tuner sweep crash.toml", storage=storage)
+    assert sorted(p.name for p in (out / "best").iterdir()) == [f"trial-{best:04d}.json"]
+    assert (out / "study.db").read_text() == "the storage shares the folder: left alone"
+    assert sorted(p.name for p in out.iterdir()) == ["README.md", "best", "study.db", "trials.csv"]
 
 
 @pytest.mark.database
