@@ -170,3 +170,15 @@ def test_a_folder_of_the_users_is_never_swept_away(tmp_path):
     with files.replace_folder(mine, marker="manifest.json", allowed=(".partial",)) as staging:
         files.write_text(staging / "manifest.json", "{}\n")
     assert _tree(mine) == {"manifest.json": b"{}\n"} and not (mine / ".partial").exists()
+
+
+def test_the_folder_one_is_in_is_never_replaced(tmp_path, monkeypatch):
+    inside = tmp_path / "out" / "deeper"
+    inside.mkdir(parents=True)
+    monkeypatch.chdir(inside)
+    for out in (".", inside, tmp_path / "out"):
+        with pytest.raises(SpecError, match="the folder you are in cannot be replaced"):
+            files.check_replaceable(out, "--out")
+    with files.replace_folder("sub") as staging:  # a folder below it is
+        files.write_text(staging / "a.txt", "a\n")
+    assert (inside / "sub" / "a.txt").read_text() == "a\n"

@@ -155,6 +155,10 @@ def check_replaceable(
         Naming the folder and the reason.
     """
     out = check_writable(out, what, folder=True)
+    here = Path.cwd()
+    if here == out.absolute() or out.absolute() in here.parents:
+        raise SpecError(f"{what}: the folder you are in cannot be replaced", source=str(out),
+                        expected="a folder below it")  # fmt: skip
     if out.is_dir() and marker is not None and not (out / marker).exists():
         strange = sorted(p.name for p in out.iterdir() if p.name not in allowed)
         if strange:
@@ -189,6 +193,7 @@ def replace_folder(
         (e.g. a batch's per-task records).
     """
     out = check_replaceable(out, "output folder", marker=marker, allowed=(*keep, *allowed))
+    out = out.absolute()  # "." has no name to put a staging folder beside
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".new"))
     try:

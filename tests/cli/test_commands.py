@@ -390,7 +390,7 @@ def test_an_interrupted_bench_resumes_without_running_the_finished_designs(
 
     monkeypatch.setattr(harness, "score", interrupted)
     code, _, err = run(capsys, *argv, "--out", str(out))
-    assert code == EXIT_INTERRUPTED and "add --resume to skip them" in err
+    assert code == EXIT_INTERRUPTED and "with --resume skips them" in err
     assert len(list((out / ".partial").glob("*.json"))) == 1
     monkeypatch.setattr(harness, "score", score)
     monkeypatch.setitem(DESIGNERS, "qft", _Refusing())

@@ -230,12 +230,13 @@ def bench(args: argparse.Namespace) -> int:
             problem, methods, samples=args.samples, seed=args.seed, loops=args.loop, log=log,
             partial=out / PARTIAL, resume=args.resume,
         )  # fmt: skip
+        written = api.write_results(
+            result, out, command=command_line(args), plots=not args.no_plots, log=log, robot=robot
+        )
     except KeyboardInterrupt:
-        log(f"interrupted; the finished designs are in {out / PARTIAL}: add --resume to skip them")
+        log(f"interrupted; {out} is as it was, and the finished designs are in {out / PARTIAL}: "
+            "the same command with --resume skips them")  # fmt: skip
         raise
-    written = api.write_results(
-        result, out, command=command_line(args), plots=not args.no_plots, log=log, robot=robot
-    )
     log(f"wrote {len(written)} file(s) into {out}")
     print(api.table(result.records), end="")
     return EXIT_OK
