@@ -85,8 +85,8 @@ def figure_data(study: optuna.Study) -> FigureData:
 
 def report(study: optuna.Study, out: str | Path, *, command: str, storage: str) -> list[Path]:
     """Write the trials table (CSV), the best designs (JSON records) and the README into
-    ``out``, every file atomically; records of earlier runs in ``best/`` are removed
-    (:func:`remove_stale_records`), so that every record there is a row of the table.
+    ``out``, every file atomically; ``best/`` is replaced as a whole, so that every record there
+    is a row of the table.
 
     Returns
     -------
@@ -96,17 +96,21 @@ def report(study: optuna.Study, out: str | Path, *, command: str, storage: str) 
     out = Path(out)
     written = [files.write_text(out / TRIALS, render(rows_table(rows(study)), "csv"))]
     names = objectives(study)
-    for trial in best(study):
-        result = trial.user_attrs[RESULT]
-        record = {
-            **result["design"],
-            "trial": trial.number,
-            "params": trial.params,
-            "objectives": dict(zip(names, trial.values, strict=True)),
-            "as_written": result.get("as_written"),
-        }
-        written.append(files.write_text(out / record_name(trial.number), files.dumps(record)))
-    remove_stale_records(out / BEST, written)
+    # best/ is replaced as a whole: no design of an earlier report stays (the study's database
+    # may share ``out``, so only this folder is replaced, not ``out``).
+    with files.replace_folder(out / BEST) as staging:
+        for trial in best(study):
+            result = trial.user_attrs[RESULT]
+            record = {
+                **result["design"],
+                "trial": trial.number,
+                "params": trial.params,
+                "objectives": dict(zip(names, trial.values, strict=True)),
+                "as_written": result.get("as_written"),
+            }
+            name = record_name(trial.number)
+            files.write_text(staging / Path(name).name, files.dumps(record))
+            written.append(out / name)
     written.append(files.write_text(out / README, summary(study, storage, command=command)))
     return written
 
@@ -114,23 +118,6 @@ def report(study: optuna.Study, out: str | Path, *, command: str, storage: str) 
 def record_name(number: int) -> str:
     """The file of trial ``number``'s best-design record, relative to the output folder."""
     return f"{BEST}/trial-{number:04d}.json"
-
-
-def remove_stale_records(folder: Path, kept: Sequence[Path]) -> list[Path]:
-    """Remove the best-design records (``trial-*.json``) in ``folder`` that are not in
-    ``kept``: those of trials no longer best, or of an earlier study written into the same
-    folder, which would disagree with ``trials.csv``. Other files are left alone.
-
-    Returns
-    -------
-    list of pathlib.Path
-        The removed files.
-    """
-    keep = {Path(path).resolve() for path in kept}
-    stale = [path for path in sorted(folder.glob("trial-*.json")) if path.resolve() not in keep]
-    for path in stale:
-        path.unlink()
-    return stale
 
 
 def summary(study: optuna.Study, storage: str, *, command: str | None = None) -> str:
