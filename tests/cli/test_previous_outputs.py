@@ -11,6 +11,19 @@ problem, apart from timings and the changes the redesign documents (``docs/metho
   and ``--filter`` say which methods read them;
 - the summary table shows ``scope``, ``certified`` (in scope) and ``all specs``; the versus
   table ``all specs`` for both designs.
+
+Issue 16, "one meaning per word" (the golden files were updated for these):
+
+- ``tuner verify`` prints what it judged (``judged against every spec (scope all): ...``) and the
+  certificate's tolerance above its margins, margins within it shown as 0;
+- ``tuner evaluate`` names its error convention (``(error r - y: --error reference)``) and its
+  JSON its ``error``; ``evaluate``, ``design`` and ``bench`` take ``--error reference|
+  prefiltered`` and ``design`` takes ``--require scope|all`` (help texts);
+- a bench record's ``tracking`` says its ``error``; tables' captions name each scope's judged
+  specs, the tolerance and the error (the cells are the same, but a worst margin within the
+  tolerance reads 0);
+- ``tuner design`` prints below its headline (``CERTIFIED (hinf scope)``) what was judged, the
+  verdict against every spec and γ in words.
 """
 
 from __future__ import annotations
@@ -24,6 +37,7 @@ from pathlib import Path
 
 import pytest
 
+from tuner import settings
 from tuner.cli import main
 from tuner.harness import layouts
 from tuner.harness.records import comparable
@@ -185,6 +199,8 @@ def bench(tmp_path_factory):
 def _previous_record(record: dict) -> dict:
     """A bench record of now in the form of before (the documented renames undone)."""
     old = {k: v for k, v in record.items() if k not in ("scope", "all_specs")}
+    assert record["tracking"]["error"] == "reference"  # the default convention, r - y
+    old["tracking"] = {k: v for k, v in record["tracking"].items() if k != "error"}
     old["certified"] = record["all_specs"]["certified"]
     old["margins_db"] = record["all_specs"]["margins_db"]
     info = dict(old["design_info"])
@@ -222,4 +238,6 @@ def test_a_bench_run_gives_the_previous_tables(bench, layout):
         for key, cell in old_row.items():
             if key == "design_s":
                 continue  # a wall time
+            if key == "worst_margin_db" and abs(float(cell)) <= settings.SPEC_TOL_DB:
+                cell = "0.0"  # within the certificate's tolerance: shown as met
             assert _same_cell(cell, new_row[RENAMED.get(key, key)]), (layout, key)

@@ -151,7 +151,7 @@ def test_versus_is_the_ratio_of_the_two_records(stored):
 
 def test_verdicts_count_wins_and_losses(stored):
     ours, reference = stored
-    (line,) = layouts.verdicts(stored)
+    (line,) = [line for line in layouts.verdicts(stored) if line.startswith("- ")]
     assert f"{ours['design']} vs {reference['design']}" in line
     found = re.search(r"better in (\d+) \((.*?)\); worse in (\d+) \((.*?)\)\.$", line)
     better, worse = found.group(2).split(", "), found.group(4).split(", ")
@@ -258,3 +258,42 @@ def test_bad_format_layout_and_records_are_clear_errors(stored, tmp_path):
         read_records(path)
     with pytest.raises(SpecError, match="cannot read records"):
         read_records(tmp_path / "missing.jsonl")
+
+
+def _with(record: dict, **changes) -> dict:
+    return json.loads(json.dumps({**record, **changes}))
+
+
+def test_the_summary_caption_names_what_each_scope_judged_the_tolerance_and_the_error(stored):
+    hinf = _with(stored[0], scope="hinf", margins_db={})  # an H∞ design without max_norm
+    qft = _with(stored[1], scope="qft", margins_db={"stability": 1.0})
+    title = layouts.summary([hinf, qft]).title
+    assert "hinf (closed-loop stability; no max_norm set)" in title
+    assert "qft (closed-loop stability, stability)" in title
+    assert f"±{settings.SPEC_TOL_DB:g} dB shown as 0" in title
+    assert "of the error r - y" in title  # the records' tracking.error: reference
+    prefiltered = [_with(r, tracking={**r["tracking"], "error": "prefiltered"}) for r in stored]
+    assert "of the error F r - y (r - y without a prefilter)" in layouts.summary(prefiltered).title
+    assert "of the error F r - y" in layouts.versus(prefiltered).title
+    assert "the paper's convention" in layouts.paper(stored).title
+
+
+@pytest.mark.parametrize(
+    ("margin", "shown"),
+    [(-0.5 * settings.SPEC_TOL_DB, 0.0), (0.5 * settings.SPEC_TOL_DB, 0.0), (-0.01, -0.01),
+     (2.0, 2.0)],
+)  # fmt: skip
+def test_a_worst_margin_within_the_certificates_tolerance_is_shown_as_met(stored, margin, shown):
+    record = _with(stored[0], all_specs={"certified": True, "margins_db": {"stability": margin}})
+    rows = list(csv.DictReader(io.StringIO(layouts.render([record], "csv", "summary"))))
+    assert float(rows[0]["worst_margin_db"]) == shown
+    assert record["all_specs"]["margins_db"]["stability"] == margin  # the record keeps it raw
+
+
+def test_verdicts_say_the_scope_and_what_it_judged(stored):
+    ours = _with(stored[0], scope="hinf", margins_db={}, certified=True)
+    lines = layouts.verdicts([ours, stored[1]])
+    assert lines[0].startswith("Compared on the summary's quantities (step indices of the error")
+    (line,) = [line for line in lines if line.startswith("- ")]
+    assert "certified yes in its hinf scope (closed-loop stability; no max_norm set)" in line
+    assert "all specs " in line

@@ -515,9 +515,11 @@ def test_evaluate_reports_corners_and_random_summary():
     from tuner.scoring import evaluate
 
     loop = _loop("K/(s*(T*s + 1))", {"K": [0.825, 0.975], "T": [0.05, 0.4]}, samples=25)
-    with_prefilter = evaluate(loop, _design([5.0, 43.5, 8.5], [1.0, 0.0], ((3.8,), (1.0, 3.8))))
+    designed = _design([5.0, 43.5, 8.5], [1.0, 0.0], ((3.8,), (1.0, 3.8)))
+    with_prefilter = evaluate(loop, designed, error="prefiltered")
     record = with_prefilter.to_dict()
     assert with_prefilter.error_signal == "F r - y"
+    assert record["error"] == "prefiltered"
     assert len(record["corners"]) == 4 and record["random"]["count"] == 25
     worst, mean = record["random"]["worst"], record["random"]["mean"]
     assert all(worst[k] >= mean[k] for k in ("ise", "iae", "itae"))
@@ -553,3 +555,25 @@ def test_reference_error_is_r_minus_y_whatever_the_prefilter():
         np.testing.assert_array_equal(ours, theirs)
     with pytest.raises(SpecError, match="unknown error signal"):
         evaluate(loop, design, error="tracking")
+
+
+def test_the_error_convention_is_the_loops_unless_asked_and_named_in_the_scores():
+    from tuner.scoring import evaluate
+
+    loop = _loop("K/(s*(T*s + 1))", {"K": [0.825, 0.975], "T": [0.05, 0.4]}, samples=5)
+    prefiltered = _design([5.0, 43.5, 8.5], [1.0, 0.0], ((3.8,), (1.0, 3.8)))
+    default = evaluate(loop, prefiltered)  # [evaluate] error defaults to reference: r - y
+    assert (default.error, default.error_signal) == ("reference", "r - y")
+    paper = evaluate(loop, prefiltered, error="prefiltered")
+    assert (paper.error, paper.error_signal) == ("prefiltered", "F r - y")
+    # The slow prefilter is part of the error r - y, not of F r - y: r - y is the larger.
+    assert np.all(default.corners.indices.iae > paper.corners.indices.iae)
+    from tuner.spec.problem import from_dict
+
+    data = {"plant": "K/(s*(T*s + 1))", "parameters": {"K": [0.825, 0.975], "T": 0.2},
+            "evaluate": {"samples": 3, "error": "prefiltered"}}  # fmt: skip
+    asked = from_dict({"name": "t", "loops": {"l": data}}).loop("l")
+    assert evaluate(asked, prefiltered).error_signal == "F r - y"
+    assert evaluate(asked, prefiltered, error="reference").error == "reference"
+    with pytest.raises(SpecError, match="unknown error signal"):
+        evaluate(loop, prefiltered, error="auto")

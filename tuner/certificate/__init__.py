@@ -11,7 +11,15 @@ It never imports a designer or a solver: a designer's mistake cannot certify its
 
 from tuner.certificate.certify import verify
 from tuner.certificate.norms import mixed_sensitivity_norms
-from tuner.certificate.results import Certificate, PlantNorms, Scope, SpecResult, StabilityResult
+from tuner.certificate.results import (
+    Certificate,
+    PlantNorms,
+    Scope,
+    SpecResult,
+    StabilityResult,
+    shown_margin,
+    tolerance_note,
+)
 
 __all__ = [
     "Certificate",
@@ -20,5 +28,7 @@ __all__ = [
     "SpecResult",
     "StabilityResult",
     "mixed_sensitivity_norms",
+    "shown_margin",
+    "tolerance_note",
     "verify",
 ]

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from tuner import settings
 from tuner.errors import SpecError
 from tuner.files import json_safe
 from tuner.spec.plant import Samples
@@ -39,6 +40,26 @@ class Scope(enum.StrEnum):
     def hinf(self) -> bool:
         """Whether the mixed-sensitivity norm is judged."""
         return self in (Scope.ALL, Scope.HINF)
+
+
+def shown_margin(margin_db: float | None) -> float | None:
+    """A margin (dB) as tables and printouts show it: 0 (met, on the bound) where it lies within
+    the certificate's tolerance ``settings.SPEC_TOL_DB`` of the bound, else as it is.
+
+    A spec that misses by less than the tolerance passes (numerical noise, not a miss), so a
+    certified design's ``-6.7e-09`` reads 0; records keep the raw value.
+    """
+    if margin_db is None or not math.isfinite(margin_db):
+        return margin_db
+    return 0.0 if abs(margin_db) <= settings.SPEC_TOL_DB else margin_db
+
+
+def tolerance_note() -> str:
+    """The sentence that states the tolerance wherever margins are shown."""
+    return (
+        "margins in dB, positive = met, within the certificate's tolerance of "
+        f"±{settings.SPEC_TOL_DB:g} dB shown as 0"
+    )
 
 
 @dataclass(frozen=True)
@@ -94,6 +115,40 @@ class Certificate:
     def margins_db(self) -> dict[str, float]:
         """The margin (dB) of every deciding spec, by name."""
         return {s.name: s.margin_db for s in self.specs if s.passed is not None}
+
+    def judged(self) -> str:
+        """What decided the verdict, in words: closed-loop stability and every deciding spec
+        of the scope, and a mixed-sensitivity norm only reported (no ``max_norm`` set).
+
+        E.g. ``closed-loop stability; no max_norm set`` (an H∞ design without ``max_norm``) or
+        ``closed-loop stability, stability, tracking_upper, tracking_lower`` (a QFT design).
+        """
+        deciding = [s.name for s in self.specs if s.passed is not None]
+        text = ", ".join(["closed-loop stability", *deciding])
+        if any(s.name == "hinf_norm" and s.passed is None for s in self.specs):
+            text += "; no max_norm set"
+        return text
+
+    def verdict(self) -> str:
+        """``certified in the hinf scope (closed-loop stability; no max_norm set)``, or ``not
+        certified in ...``: the verdict with what was judged."""
+        word = "certified" if self.passed else "not certified"
+        return f"{word} {self.where()} ({self.judged()})"
+
+    def where(self) -> str:
+        """``in the hinf scope``, or for scope ``all`` ``against every spec (scope all)``."""
+        if self.scope is Scope.ALL:
+            return "against every spec (scope all)"
+        return f"in the {self.scope} scope"
+
+    def misses(self) -> str:
+        """``met``, or ``not met (stability -2.013 dB, ...)``: the deciding specs that fail, worst
+        first, and an unstable closed loop."""
+        failing = sorted((s for s in self.specs if s.passed is False), key=lambda s: s.margin_db)
+        found = [f"{s.name} {shown_margin(s.margin_db):.4g} dB" for s in failing]
+        if not self.stability.passed:
+            found.insert(0, f"closed loop unstable on {self.stability.unstable_samples} plant(s)")
+        return "met" if self.passed else f"not met ({', '.join(found) or 'see the certificate'})"
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON data (infinities become None)."""

@@ -66,8 +66,9 @@ def verify(args: argparse.Namespace) -> int:
 
 
 def evaluate(args: argparse.Namespace) -> int:
-    """``tuner evaluate``: step-response indices of a design over the plant family."""
-    problem, loop, design = _load_design_args(args)
+    """``tuner evaluate``: step-response indices of a design over the plant family (the error
+    of ``--error``, else the loop's ``[evaluate] error``)."""
+    problem, loop, design = _load_design_args(args, args.error)
     evaluation = api.evaluate(loop, design)
     if args.json:
         record = {"problem": problem.name, "loop": loop.name, **_design_head(design),
@@ -79,17 +80,21 @@ def evaluate(args: argparse.Namespace) -> int:
 
 
 def design(args: argparse.Namespace) -> int:
-    """``tuner design``: design every loop asked for; exit 1 unless every design certified."""
-    problem = api.load(args.problem)
+    """``tuner design``: design every loop asked for; exit 1 unless every design is certified
+    in its designer's scope (``--require scope``, the default) or, with ``--require all``,
+    against every spec of its loop."""
+    problem = api.load(args.problem).with_error(args.error)
     names = list(problem.loops) if args.loop == ["all"] else args.loop
     loops = [problem.loop(name) for name in names]
     method = designer(args.method)
     options = method.options(design_options(args)).to_dict()  # checked before anything runs
-    documents, comparisons = [], []
+    documents, comparisons, met = [], [], []
     for loop in loops:
         note(f"designing {loop.name} ...")
         record = api.design(loop, args.method, **options)
         documents.append({"problem": problem.name, **record.to_dict()})
+        everything = None if record.status is Status.FAILED else api.verify(loop, record)
+        met.append(everything is not None and everything.passed)
         if args.compare:
             comparisons += api.compare(loop, record)
         if args.plot is not None:
@@ -97,7 +102,10 @@ def design(args: argparse.Namespace) -> int:
             written = api.figures(loop, record, folder)
             note(f"wrote {len(written)} figure(s) into {folder}")
         if not args.json:
-            print("\n".join(method.lines(loop, record)))
+            lines = method.lines(loop, record)
+            if everything is not None:  # what the verdict judged, right below the headline
+                lines[1:1] = texts.judgement_lines(loop, record, everything)
+            print("\n".join(lines))
     if args.out is not None:
         _write_designs(args, problem, documents, comparisons, several=len(loops) > 1)
     if args.json:
@@ -108,6 +116,8 @@ def design(args: argparse.Namespace) -> int:
     elif comparisons:
         print(texts.comparison_text(comparisons))
     certified = all(d["status"] == str(Status.CERTIFIED) for d in documents)
+    if args.require == "all":
+        certified = certified and all(met)
     return EXIT_OK if certified else EXIT_FAILED
 
 
@@ -179,7 +189,7 @@ def reproduce(args: argparse.Namespace) -> int:
 
 def bench(args: argparse.Namespace) -> int:
     """``tuner bench``: every method on every loop, scored alike, written into a folder."""
-    problem = api.load(args.problem)
+    problem = api.load(args.problem).with_error(args.error)
     for option in ("samples", "seed"):
         found = getattr(args, option)
         if found is not None and found < 0:
@@ -210,8 +220,10 @@ def table(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _load_design_args(args: argparse.Namespace) -> tuple[Problem, Loop, Design]:
-    problem = api.load(args.problem)
+def _load_design_args(
+    args: argparse.Namespace, error: str | None = None
+) -> tuple[Problem, Loop, Design]:
+    problem = api.load(args.problem).with_error(error)
     loop = problem.loop(args.loop)
     if args.design in loop.references:
         return problem, loop, loop.reference(args.design).design(loop.name)

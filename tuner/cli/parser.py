@@ -14,6 +14,7 @@ from pathlib import Path
 from tuner import __version__
 from tuner.designers import DESIGNERS
 from tuner.designers.base import Flag
+from tuner.spec.specs import ERROR_SIGNALS
 
 Handler = Callable[[argparse.Namespace], int]
 
@@ -54,6 +55,14 @@ def _design_args(sub: argparse.ArgumentParser) -> None:
     _json(sub)
 
 
+def _error(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument(
+        "--error", choices=list(ERROR_SIGNALS),
+        help="error of the step indices: reference = r - y, prefiltered = F r - y (r - y "
+        "without a prefilter); default: the loop's [evaluate] error (reference)",
+    )  # fmt: skip
+
+
 def add_verify(commands, handlers: dict[str, Handler]) -> None:
     """``tuner verify PROBLEM --loop L --design D``."""
     sub = commands.add_parser("verify", help="certify a design against every spec of a loop")
@@ -67,6 +76,7 @@ def add_evaluate(commands, handlers: dict[str, Handler]) -> None:
         "evaluate", help="score a design's step responses over the plant family"
     )
     _design_args(sub)
+    _error(sub)
     sub.set_defaults(run=handlers["evaluate"])
 
 
@@ -102,6 +112,11 @@ def add_design(commands, handlers: dict[str, Handler]) -> None:
     sub.add_argument(
         "--compare", action="store_true", help="score the design beside the loop's references"
     )
+    _error(sub)
+    sub.add_argument(
+        "--require", choices=["scope", "all"], default="scope",
+        help="exit 0 only if certified in the method's scope (default), or against all specs",
+    )  # fmt: skip
     sub.add_argument("--plot", type=Path, help="also draw the design's figures into this folder")
     sub.set_defaults(run=handlers["design"])
 
@@ -167,6 +182,7 @@ def add_bench(commands, handlers: dict[str, Handler]) -> None:
     sub.add_argument("--samples", type=int, help="random plants scored per loop")
     sub.add_argument("--seed", type=int, help="seed of the random plants")
     sub.add_argument("--no-plots", action="store_true", help="write no figures")
+    _error(sub)
     sub.add_argument(
         "--robot",
         type=Path,

@@ -133,7 +133,7 @@ class Designer(abc.ABC):
     def lines(self, loop: Loop, record: Design) -> list[str]:
         """What ``tuner design`` prints of a record: a headline, then the controller."""
         seconds = record.timings.get("total", math.nan)
-        lines = [f"{loop.name}: {self.name}: {record.status.upper()}, {seconds:.2f} s"]
+        lines = [f"{loop.name}: {self.name}: {status_text(record)}, {seconds:.2f} s"]
         if record.status is not Status.FAILED:
             lines.append(f"  C(s) = {tf_text(record.controller)}")
             if record.prefilter is not None:
@@ -185,6 +185,13 @@ class Designer(abc.ABC):
             options=options.to_dict(), diagnosis=({"spec": stage, "reason": reason},),
             timings=watch.totals() if watch is not None else {}, details=dict(details or {}),
         )  # fmt: skip
+
+
+def status_text(record: Design) -> str:
+    """A record's status for a headline, with the scope its certificate judged:
+    ``CERTIFIED (hinf scope)``: certified against the H∞ specs, not necessarily every spec."""
+    scope = (record.certificate or {}).get("scope")
+    return record.status.upper() + (f" ({scope} scope)" if scope else "")
 
 
 def split_info(info: Mapping[str, Any]) -> dict[str, Any]:

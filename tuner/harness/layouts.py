@@ -21,10 +21,12 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from tuner import settings
+from tuner.certificate import tolerance_note
 from tuner.errors import SpecError
 from tuner.harness.records import QUANTITIES, Quantity, Record, at, scored, value
 from tuner.report.tables import Column, Table
 from tuner.report.tables import render as render_table
+from tuner.spec.specs import ERROR_SIGNALS
 
 #: Layouts of design records (:func:`render`), and the layout of nonlinear validation records.
 LAYOUTS = ("summary", "paper", "versus")
@@ -66,9 +68,12 @@ def summary(records: Sequence[Record]) -> Table:
     )
     rows = [[c.get(r) for c in columns] for r in records]
     return Table(
-        "Every design scored alike: certified against its own scope (the designer's specs; all "
-        "for a reference), all specs: against every spec of the loop; worst step indices over "
-        "the corners and random plants (ISE, IAE, ITAE of the tracking error r - y), loop "
+        "Every design scored alike. certified: the certificate in the design's own scope, "
+        f"which judges {scopes_text(records)}; all specs: against every spec of the loop; worst "
+        f"margin dB: over every spec of the loop ({tolerance_note()}); worst step indices over "
+        "the corners and random plants (ISE, IAE, ITAE of the error "
+        f"{error_text(records)}); H∞ norm: the mixed-sensitivity norm γ, worst over the "
+        "certificate's plants (γ > 1: the weighted specs W_S, W_U, W_T are not met); loop "
         "margins over the certificate's plants (r: controller relative degree; a missing value "
         "is an infinite one where one is possible: no phase crossover, a loop still outside the "
         "settling band at the horizon, an improper weighted function)",
@@ -77,6 +82,33 @@ def summary(records: Sequence[Record]) -> Table:
         rows,
         group="loop",
     )
+
+
+def error_text(records: Sequence[Record]) -> str:
+    """The error signal the summary's and versus' step indices measure (``tracking.error`` of
+    the records; a record written before the option measured r - y)."""
+    found = dict.fromkeys(value(r, "error") or "reference" for r in records if scored(r)) or {
+        "reference": None
+    }
+    return " and ".join(ERROR_SIGNALS[name] for name in found)
+
+
+def judged_text(scope: str, specs: Sequence[str]) -> str:
+    """What the certificate in ``scope`` judges, given the deciding specs it measured."""
+    if scope == "all":
+        return "every spec"
+    text = ", ".join(["closed-loop stability", *specs])
+    return text + ("; no max_norm set" if scope == "hinf" and "hinf_norm" not in specs else "")
+
+
+def scopes_text(records: Sequence[Record]) -> str:
+    """Per scope of the records, what its certificate judged (the union over their loops)."""
+    found: dict[str, dict[str, None]] = {}
+    for record in (r for r in records if scored(r)):
+        specs = found.setdefault(value(record, "scope") or "all", {})
+        specs.update(dict.fromkeys(record.get("margins_db") or {}))
+    parts = [f"{scope} ({judged_text(scope, list(specs))})" for scope, specs in found.items()]
+    return ", ".join(parts) or "every spec"
 
 
 def _parameter_text(parameters: Mapping[str, float]) -> str:
@@ -107,7 +139,8 @@ def paper(records: Sequence[Record]) -> Table:
                 rows.append([c.get(flat) for c in columns])
     return Table(
         "Performance indices at the corners of the parameter box (error F r - y with a "
-        "prefilter, r - y without, as in the paper)",
+        "prefilter, r - y without: the paper's convention, whatever a loop's [evaluate] error "
+        "says)",
         "tab:bench-paper",
         columns,
         rows,
@@ -173,7 +206,8 @@ def versus(records: Sequence[Record]) -> Table:
         rows.append([c.get(flat) for c in columns])
     return Table(
         "Ratios ours / reference (below 1 is better, except PM: above 1 is better; HF gain only "
-        "between controllers of equal relative degree)",
+        "between controllers of equal relative degree; ISE, IAE, ITAE of the error "
+        f"{error_text(records)}); all specs: certified against every spec of the loop",
         "tab:bench-versus",
         columns,
         rows,
@@ -186,13 +220,25 @@ def verdicts(records: Sequence[Record]) -> list[str]:
     lines = []
     for ours, ref in pairs(records):
         better, worse = _compare(ours, ref)
-        verdict = f"all specs {_yes(value(ours, 'all_specs'))} vs {_yes(value(ref, 'all_specs'))}"
+        scope = value(ours, "scope") or "all"
+        verdict = (
+            f"{ours['design']} certified {_yes(value(ours, 'certified'))} in its {scope} scope "
+            f"({judged_text(scope, list(ours.get('margins_db') or {}))}); all specs "
+            f"{_yes(value(ours, 'all_specs'))} vs {_yes(value(ref, 'all_specs'))}"
+        )
         lines.append(
             f"- **{ours['loop']}: {ours['design']} vs {ref['design']}** ({verdict}): "
             f"better in {len(better)} ({', '.join(better) or 'none'}); "
             f"worse in {len(worse)} ({', '.join(worse) or 'none'})."
         )
-    return lines or ["- No designed controller beside a reference design in these records."]
+    if not lines:
+        return ["- No designed controller beside a reference design in these records."]
+    return [
+        f"Compared on the summary's quantities (step indices of the error {error_text(records)};"
+        f" {tolerance_note()}):",
+        "",
+        *lines,
+    ]
 
 
 def _compare(ours: Record, ref: Record) -> tuple[list[str], list[str]]:

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from tuner import files
+from tuner.certificate import shown_margin
 from tuner.errors import SpecError
 
 Record = Mapping[str, Any]
@@ -40,12 +41,15 @@ FIELDS: tuple[tuple[str, str], ...] = (
     ("margins_db", "margin (dB) of every deciding spec in `scope`"),
     ("all_specs", "{certified, margins_db} against every spec of the loop"),
     ("hinf_norm", "the mixed-sensitivity norm, worst over the certificate's plants"),
-    ("worst", "step indices of the error F r - y (r - y without prefilter), worst over the "
-     "corners and random plants"),
-    ("corners", "step indices at every corner of the box"),
-    ("random", "step indices over the random plants: worst, mean, where"),
+    ("worst", "step indices in the paper's convention (error F r - y, r - y without a "
+     "prefilter), worst over the corners and random plants"),
+    ("corners", "the same at every corner of the box (the paper layout)"),
+    ("random", "the same over the random plants: worst, mean, where"),
     ("error_signal", "the error the indices of `worst` and `corners` measure"),
-    ("tracking", "the same indices of the tracking error r - y (every design alike)"),
+    ("tracking", "the same indices in the loop's error convention (`tracking.error`: reference "
+     "= r - y, the default, or prefiltered; `[evaluate] error`, `--error`), which the summary "
+     "and versus tables read (overshoot, settling and effort are the output's and the control's: "
+     "the same in either)"),
     ("loop_margins", "gain and phase margins, |S| and |T| peaks over the certificate's plants"),
     ("timings", "seconds: design, score"),
     ("variant", "a batch task's grid values: overrides and options"),
@@ -85,12 +89,13 @@ def at(*keys: str) -> Callable[[Record], Any]:
 
 def _worst_margin(record: Record) -> float | None:
     """The worst margin over every spec of the loop (beside ``all_specs``: a design's own scope
-    may hold no bounded spec at all, an H∞ design's without ``max_norm``)."""
+    may hold no bounded spec at all, an H∞ design's without ``max_norm``), as shown: within the
+    certificate's tolerance of the bound it is 0 (the record keeps the raw margins)."""
     every = record.get("all_specs")
     if not isinstance(every, Mapping):
         return None
     margins = [m for m in (every.get("margins_db") or {}).values() if m is not None]
-    return min(margins) if margins else math.inf
+    return shown_margin(min(margins)) if margins else math.inf
 
 
 def _hf_gain(record: Record) -> float | None:
@@ -137,6 +142,7 @@ TEXTS: dict[str, Callable[[Record], Any]] = {
     "scope": at("scope"),
     "certified": at("certified"),
     "all_specs": at("all_specs", "certified"),
+    "error": at("tracking", "error"),
 }
 
 

@@ -19,7 +19,7 @@ from tuner.certificate import Certificate, Scope, verify
 from tuner.designers import DESIGNERS
 from tuner.designs import Design
 from tuner.lti.margins import margins
-from tuner.scoring import Evaluation, evaluate
+from tuner.scoring import PAPER_ERROR, Evaluation, evaluate
 from tuner.spec.problem import Loop
 
 #: Step indices summarised per design (worst over the corners and the random plants).
@@ -43,10 +43,11 @@ def score(
     scope = scope_of(design)
     everything = verify(loop, design)
     own = everything if scope is Scope.ALL else verify(loop, design, scope=scope)
-    scores = evaluate(loop, design, random=samples, seed=seed)
-    # The paper's convention scores a prefiltered design on F r - y (``worst``, ``corners``);
-    # on the same footing for every design, the tracking error is r - y.
-    tracking = evaluate(loop, design, random=samples, seed=seed, error="reference")
+    # ``worst``, ``corners``, ``random``: the paper's convention (F r - y with a prefilter: its
+    # Tables II/III, the paper layout); ``tracking``: the loop's (``[evaluate] error``, r - y
+    # unless it says otherwise), which the summary and versus tables and their verdicts read.
+    scores = evaluate(loop, design, random=samples, seed=seed, error=PAPER_ERROR)
+    tracking = evaluate(loop, design, random=samples, seed=seed)
     body = {
         **_identity(design, scope),
         "certified": own.passed,

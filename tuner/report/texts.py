@@ -11,12 +11,12 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from tuner.certificate import Certificate
+from tuner.certificate import Certificate, shown_margin, tolerance_note
 from tuner.designs import Design
 from tuner.report.text import text_table, verdict
 from tuner.scoring import Evaluation
 from tuner.spec.problem import Loop, Problem
-from tuner.spec.specs import Band
+from tuner.spec.specs import ERROR_SIGNALS, WEIGHTS, Band
 
 
 def problem_summary(problem: Problem) -> dict[str, Any]:
@@ -71,7 +71,7 @@ def certificate_text(loop: Loop, design: Design, certificate: Certificate) -> st
         {
             "spec": spec.name,
             "": verdict(spec.passed),
-            "margin dB": spec.margin_db,
+            "margin dB": shown_margin(spec.margin_db),
             "w rad/s": spec.frequency,
             "value": spec.value,
             "limit": spec.limit,
@@ -86,11 +86,61 @@ def certificate_text(loop: Loop, design: Design, certificate: Certificate) -> st
             f"{loop.name}: {design.method} {'PASSED' if certificate.passed else 'FAILED'} on "
             f"{samples['count']} plants x {grid['points']} frequencies ({grid['low']:.3g} to "
             f"{grid['high']:.3g} rad/s)",
+            f"  judged {certificate.where()}: {certificate.judged()}",
             f"  closed loop {state}; rightmost pole Re = {st.worst_real_part:.4g} at "
             f"{st.parameters}" + ("" if st.prefilter_stable else "; prefilter UNSTABLE"),
+            f"  {tolerance_note()}:",
             text_table(rows),
         ]
     )
+
+
+def judgement_lines(loop: Loop, record: Design, everything: Certificate) -> list[str]:
+    """What ``tuner design`` says a design's verdict means: the scope it was certified in and
+    what that judged, every spec of the loop (``everything``, the certificate in scope ``all``),
+    and in words what the mixed-sensitivity norm says of the weighted specs."""
+    lines = []
+    if record.certificate:
+        own = Certificate.from_dict(record.certificate)
+        lines.append(f"  {own.verdict()} — all loop specs: {everything.misses()}")
+    gamma = gamma_text(loop, record.details, everything)
+    return lines + ([f"  {gamma}"] if gamma else [])
+
+
+def gamma_text(loop: Loop, details: Mapping[str, Any], everything: Certificate) -> str | None:
+    """The mixed-sensitivity norm γ in words: γ > 1 means the weighted specs are not met
+    (``‖[W_S S; W_U C S; W_T T]‖∞ ≤ 1`` is what the weights ask); None for a loop without weights.
+
+    γ at the design's own plant where its designer reports one (``gamma``: the H∞ design's
+    synthesis plant; ``gamma_nominal``: the robust design's nominal plant), and the worst over
+    the certificate's plant samples.
+    """
+    norm = next((s for s in everything.specs if s.name == "hinf_norm"), None)
+    if not loop.hinf.present or norm is None:
+        return None
+    weights = ", ".join(f"W_{name[1]}" for name in WEIGHTS if getattr(loop.hinf, name))
+    worst = norm.value if norm.value is not None else math.nan
+    own = "gamma_nominal" in details or "gamma" in details
+    if "gamma_nominal" in details:
+        at, gamma = "at the nominal plant", details["gamma_nominal"]
+    elif "gamma" in details:
+        point = (details.get("plant") or {}).get("parameters") or {}
+        where = " ".join(f"{k}={v:.4g}" for k, v in point.items())
+        at, gamma = f"at the design plant {where}".rstrip(), details["gamma"]
+    else:
+        at, gamma = "worst over the box", worst
+    met = gamma <= 1
+    text = (
+        f"γ = {gamma:.4g} {'≤' if met else '>'} 1: the weighted mixed-sensitivity specs "
+        f"{weights} are {'met' if met else 'not met'} ({at})"
+    )
+    if own:
+        text += f"; worst over the box {worst:.4g}" + (
+            " (> 1: not met on every plant)" if met and not worst <= 1 else ""
+        )
+    if loop.hinf.max_norm is not None:
+        text += f"; the certificate judges γ ≤ max_norm = {loop.hinf.max_norm:g}"
+    return text
 
 
 def evaluation_text(loop: Loop, design: Design, evaluation: Evaluation) -> str:
@@ -101,7 +151,7 @@ def evaluation_text(loop: Loop, design: Design, evaluation: Evaluation) -> str:
     return "\n".join(
         [
             f"{loop.name}: step response of {design.method} over {evaluation.horizon:g} s "
-            f"(error {evaluation.error_signal})",
+            f"(error {evaluation.error_signal}: --error {evaluation.error})",
             text_table(rows),
             f"{summary['count']} random plants (seed {summary['seed']}):",
             text_table([{"": k, **summary[k]} for k in ("worst", "mean")]),
@@ -110,17 +160,27 @@ def evaluation_text(loop: Loop, design: Design, evaluation: Evaluation) -> str:
 
 
 def comparison_text(rows: Sequence[Mapping[str, Any]]) -> str:
-    """``tuner design --compare``'s table: each design's verdict, gains, margins, worst indices."""
+    """``tuner design --compare``'s table: each design's verdict (in its own scope, and against
+    every spec), gains, margins against every spec, worst indices; a caption says what each
+    column judged and which error the indices measure."""
     table = []
     for c in rows:
-        row = {"loop": c["loop"], "design": c["design"], "certified": c["certified"]}
+        row = {"loop": c["loop"], "design": c["design"], "scope": c["scope"],
+               "certified": c["certified"], "all specs": c["all_specs"]["certified"]}  # fmt: skip
         row.update({k: v for k, v in c["gains"].items() if k in ("kp", "ki", "kd", "alpha")})
         row["hf gain"] = c["hf_gain"]
-        row.update({f"{k} dB": v for k, v in c["all_specs"]["margins_db"].items()})
-        row.update({f"worst {k}": c["worst"][k] for k in ("iae", "itae", "peak_effort")})
+        row.update({f"{k} dB": shown_margin(v) for k, v in c["all_specs"]["margins_db"].items()})
+        worst = c["tracking"]["worst"]
+        row.update({f"worst {k}": worst[k] for k in ("iae", "itae", "peak_effort")})
         table.append(row)
     columns = list(dict.fromkeys(k for r in table for k in r))
-    return text_table([{k: r.get(k) for k in columns} for r in table])
+    errors = dict.fromkeys(c["tracking"]["error"] for c in rows)
+    caption = (
+        "  certified: in the design's own scope; all specs: against every spec of the loop "
+        f"(the dB columns; {tolerance_note()}); worst indices of the error "
+        + " and ".join(ERROR_SIGNALS[e] for e in errors)
+    )
+    return caption + "\n" + text_table([{k: r.get(k) for k in columns} for r in table])
 
 
 def reproduction_text(

@@ -8,6 +8,7 @@
 
 from tuner.scoring.family import (
     ERRORS,
+    PAPER_ERROR,
     ClosedLoop,
     Evaluation,
     Scores,
@@ -19,6 +20,7 @@ from tuner.scoring.step import StepIndices, step_indices, step_responses
 
 __all__ = [
     "ERRORS",
+    "PAPER_ERROR",
     "ClosedLoop",
     "Evaluation",
     "Scores",

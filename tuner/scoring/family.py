@@ -15,6 +15,7 @@ from tuner.lti.tf import TF, Rational
 from tuner.scoring.step import StepIndices, step_indices
 from tuner.spec.plant import Samples
 from tuner.spec.problem import Loop
+from tuner.spec.specs import ERROR_SIGNALS
 
 #: The indices reported per sample (the final value is a property of the loop, not a score).
 _REPORTED = tuple(f for f in fields(StepIndices) if f.name != "final_value")
@@ -58,15 +59,16 @@ class ClosedLoop:
     well_posed: np.ndarray
 
 
-#: Error signals a loop can be scored on: the loop's own ``F r - y`` where there is a prefilter
-#: (the seed paper's convention), or the tracking error ``r - y`` for every design.
-ERRORS = ("auto", "reference")
+#: The error conventions a loop can be scored on (:data:`tuner.spec.specs.ERROR_SIGNALS`).
+ERRORS = ERROR_SIGNALS
+#: The paper's convention (``tuner reproduce`` and the paper layout always use it).
+PAPER_ERROR = "prefiltered"
 
 
-def closed_loop(plant: Rational, design: Design, *, error: str = "auto") -> ClosedLoop:
+def closed_loop(plant: Rational, design: Design, *, error: str = PAPER_ERROR) -> ClosedLoop:
     """The loop's e, y and u transfer functions for a unit step reference, per plant.
 
-    ``error = "auto"``: ``e = F r - y`` (``r - y`` without a prefilter); ``"reference"``:
+    ``error = "prefiltered"``: ``e = F r - y`` (``r - y`` without a prefilter); ``"reference"``:
     ``e = r - y`` whatever the prefilter, so designs with and without one compare alike.
     """
     if error not in ERRORS:
@@ -80,13 +82,15 @@ def closed_loop(plant: Rational, design: Design, *, error: str = "auto") -> Clos
     output = poly.mul(poly.mul(num, [c.num]), [f.num])
     # F r - y = F S r has the numerator d c_d f_n; r - y is 1 - y over the shared denominator.
     prefiltered = poly.mul(poly.mul(den, [c.den]), [f.num])
-    error_num = poly.add(shared, -output) if error == "reference" else prefiltered
+    # Without a prefilter the two agree; the product form is then the exact one (no cancellation).
+    subtract = error == "reference" and design.prefilter is not None
+    error_num = poly.add(shared, -output) if subtract else prefiltered
     parts = (shared, error_num, output, poly.mul(poly.mul(den, [c.num]), [f.num]))
     den_, error_, output_, effort = (np.broadcast_to(p, (rows, p.shape[1])).copy() for p in parts)
     return ClosedLoop(den_, error_, output_, effort, closed.well_posed)
 
 
-def score(loop: Loop, design: Design, samples: Samples, *, error: str = "auto") -> Scores:
+def score(loop: Loop, design: Design, samples: Samples, *, error: str = PAPER_ERROR) -> Scores:
     """Step-response indices of ``design`` on ``loop``'s plant at ``samples`` (``error`` as in
     :func:`closed_loop`)."""
     loop_tf = closed_loop(loop.plant.evaluate(samples), design, error=error)
@@ -117,6 +121,8 @@ class Evaluation:
     corners: Scores
     random: Scores
     seed: int
+    #: The convention (a key of :data:`ERRORS`) ``error_signal`` follows.
+    error: str = "reference"
 
     def to_dict(self) -> dict[str, object]:
         """Plain JSON data: every corner, and the worst and mean over the random plants."""
@@ -141,6 +147,7 @@ class Evaluation:
         summary.update(worst=worst, mean=mean, worst_at=worst_at)
         return {
             "horizon": self.horizon,
+            "error": self.error,
             "error_signal": self.error_signal,
             "corners": [self.corners.row(i) for i in range(len(self.corners.samples))],
             "random": summary,
@@ -153,21 +160,23 @@ def evaluate(
     *,
     random: int | None = None,
     seed: int | None = None,
-    error: str = "auto",
+    error: str | None = None,
 ) -> Evaluation:
     """Score ``design`` on ``loop``: every corner of the box and ``random`` seeded draws.
 
-    Defaults come from the loop's ``[evaluate]`` table. The error is ``e = F r - y`` when the
-    design has a prefilter and ``e = r - y`` otherwise; with ``error = "reference"`` it is
-    ``r - y`` for every design.
+    Defaults come from the loop's ``[evaluate]`` table, the error convention too (``error``, a
+    key of :data:`ERRORS`; default ``reference``): ``e = r - y`` for every design, or with
+    ``prefiltered`` ``e = F r - y`` when the design has a prefilter (``r - y`` otherwise).
     """
     count = loop.evaluate.samples if random is None else random
     seed = loop.evaluate.seed if seed is None else seed
-    prefiltered = design.prefilter is not None and error == "auto"
+    error = loop.evaluate.error if error is None else error
+    prefiltered = design.prefilter is not None and error == "prefiltered"
     return Evaluation(
         horizon=loop.evaluate.horizon,
         error_signal="F r - y" if prefiltered else "r - y",
         corners=score(loop, design, loop.plant.corners(), error=error),
         random=score(loop, design, loop.plant.random(count, seed), error=error),
         seed=seed,
+        error=error,
     )

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +22,7 @@ from tuner.spec import expr as expr_mod
 from tuner.spec.expr import Expression
 from tuner.spec.plant import Family, Parameter, UncertainPlant, check_family
 from tuner.spec.specs import (
+    ERROR_SIGNALS,
     MAGNITUDE_KINDS,
     PREFILTER_STRUCTURES,
     Band,
@@ -98,6 +99,20 @@ class Problem:
     loops: Mapping[str, Loop]
     description: str = ""
     source: str = "<api>"
+
+    def with_error(self, error: str | None) -> Problem:
+        """This problem with every loop's step indices on the error convention ``error`` (a key
+        of :data:`~tuner.spec.specs.ERROR_SIGNALS`; None: as each loop's ``[evaluate]`` says),
+        the ``--error`` flag of ``tuner evaluate``, ``design --compare`` and ``bench``."""
+        if error is None:
+            return self
+        if error not in ERROR_SIGNALS:
+            raise SpecError("unknown error convention", expected=list(ERROR_SIGNALS), got=error)
+        loops = {
+            name: replace(loop, evaluate=replace(loop.evaluate, error=error))
+            for name, loop in self.loops.items()
+        }
+        return replace(self, loops=loops)
 
     def loop(self, name: str) -> Loop:
         """The loop ``name``; a clear error lists the known names."""
@@ -347,8 +362,11 @@ def _evaluate(table: Table) -> EvaluateSettings:
     band = table.number("settling_band", default=settings.SETTLING_BAND, positive=True)
     if band >= 1:
         raise table.error("settling_band", "wrong value", expected="a fraction in (0, 1)", got=band)
+    error = table.choice("error", tuple(ERROR_SIGNALS), EvaluateSettings.error)
     table.finish()
-    return EvaluateSettings(horizon=horizon, samples=samples, seed=seed, settling_band=band)
+    return EvaluateSettings(
+        horizon=horizon, samples=samples, seed=seed, settling_band=band, error=error
+    )
 
 
 def _references(table: Table) -> dict[str, Reference]:

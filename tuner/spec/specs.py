@@ -305,6 +305,13 @@ class PublishedValue:
     source: str
 
 
+#: The error conventions a loop's step indices can follow, and the signal each measures: the
+#: tracking error ``r - y``, every design alike (``reference``, the default), or the prefiltered
+#: reference minus the output, ``F r - y`` (``prefiltered``; ``r - y`` without a prefilter: the
+#: seed paper's Tables II/III). The names are the ``[evaluate] error`` key's and ``--error``'s.
+ERROR_SIGNALS = {"reference": "r - y", "prefiltered": "F r - y (r - y without a prefilter)"}
+
+
 @dataclass(frozen=True)
 class EvaluateSettings:
     """How a loop's step responses are scored."""
@@ -313,3 +320,5 @@ class EvaluateSettings:
     samples: int = settings.EVALUATE_RANDOM_SAMPLES
     seed: int = settings.EVALUATE_SEED
     settling_band: float = settings.SETTLING_BAND
+    #: The error convention of the step indices (a key of :data:`ERROR_SIGNALS`).
+    error: str = "reference"

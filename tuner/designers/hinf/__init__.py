@@ -25,7 +25,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from tuner.certificate import Scope
-from tuner.designers.base import Designer, Detail, Flag
+from tuner.designers.base import Designer, Detail, Flag, status_text
 from tuner.designers.hinf.options import HinfOptions
 from tuner.designs import Design
 from tuner.errors import SpecError
@@ -86,7 +86,7 @@ class Hinf(Designer):
         d = record.details
         lines = [
             f"{loop.name}: hinf mixed sensitivity at {d['plant']['parameters']}: "
-            f"{record.status.upper()}, {record.timings['total']:.2f} s"
+            f"{status_text(record)}, {record.timings['total']:.2f} s"
         ]
         if "gamma" in d:
             worst = d["worst_plant"]

@@ -26,7 +26,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from tuner.certificate import Scope
-from tuner.designers.base import FILTER, INTEGRATOR, Designer, Detail, Flag
+from tuner.designers.base import FILTER, INTEGRATOR, Designer, Detail, Flag, status_text
 from tuner.designers.hinf_robust.options import HinfRobustOptions
 from tuner.designs import Design
 from tuner.errors import SpecError
@@ -104,7 +104,7 @@ class HinfRobust(Designer):
         d = record.details
         lines = [
             f"{loop.name}: hinf-robust {d['structure']} over the box: "
-            f"{record.status.upper()}, {record.timings['total']:.2f} s"
+            f"{status_text(record)}, {record.timings['total']:.2f} s"
         ]
         if "gamma_worst" in d:
             worst = d["worst_plant"]

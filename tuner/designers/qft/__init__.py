@@ -30,8 +30,8 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from tuner.certificate import Scope
-from tuner.designers.base import FILTER, INTEGRATOR, Designer, Detail, Flag
+from tuner.certificate import Scope, shown_margin, tolerance_note
+from tuner.designers.base import FILTER, INTEGRATOR, Designer, Detail, Flag, status_text
 from tuner.designers.qft.options import QFTOptions
 from tuner.designs import Design
 from tuner.errors import SpecError
@@ -103,7 +103,7 @@ class QFT(Designer):
         d = record.details
         lines = [
             f"{loop.name}: qft {d['structure']} + {d['prefilter_structure']} prefilter, "
-            f"objective {d['objective']}: {record.status.upper()} "
+            f"objective {d['objective']}: {status_text(record)} "
             f"after {d['iterations']} round(s), {record.timings['total']:.2f} s",
             "  gains: " + ", ".join(f"{k} = {v:.5g}" for k, v in d["gains"].items()),
             f"  high-frequency gain: {d['hf_gain']:.5g}",
@@ -112,11 +112,15 @@ class QFT(Designer):
         if record.prefilter is not None:
             lines.append(f"  F(s) = {tf_text(record.prefilter)}")
         rows = [
-            {"spec": spec["name"], "": verdict(spec["passed"]), "margin dB": spec["margin_db"],
-             "w rad/s": spec["frequency"]}
+            {"spec": spec["name"], "": verdict(spec["passed"]),
+             "margin dB": shown_margin(spec["margin_db"]), "w rad/s": spec["frequency"]}
             for spec in (record.certificate or {}).get("specs", [])
         ]  # fmt: skip
-        return [*lines, text_table(rows), *(f"  diagnosis: {item}" for item in record.diagnosis)]
+        caption = [f"  certificate ({tolerance_note()}):"] if rows else []
+        return [
+            *lines, *caption, text_table(rows),
+            *(f"  diagnosis: {item}" for item in record.diagnosis),
+        ]  # fmt: skip
 
 
 def _float_list(text: str, flag: str) -> list[float]:
