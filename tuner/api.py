@@ -203,20 +203,25 @@ def certificate_from_dict(data: Mapping[str, Any]) -> Certificate:
 def evaluate(loop: Loop, design: Design | Mapping[str, Any] | Any, **options: Any) -> Evaluation:
     """Step-response scores of ``design`` on ``loop`` (:func:`tuner.scoring.evaluate`).
 
-    ``options`` are ``random``, ``seed`` and ``error`` (``auto`` or ``reference``).
+    ``options`` are ``random``, ``seed`` and ``error`` (``reference``: r - y, or ``prefiltered``:
+    F r - y, the paper's convention; default: the loop's ``[evaluate] error``, ``reference``).
 
     Examples
     --------
     >>> problem = load("problems/manipulator.toml")
     >>> joint1 = problem.loop("joint1")
-    >>> scores = evaluate(joint1, joint1.reference("paper_qft").design("joint1"), random=5)
+    >>> paper = joint1.reference("paper_qft").design("joint1")
+    >>> scores = evaluate(joint1, paper, random=5, error="prefiltered")
     >>> scores.corners.samples.point(0)
     {'K': 0.825, 'T': 0.05}
 
-    The seed paper's Table III gives IAE = 0.0441 for this corner and design:
+    The seed paper's Table III gives IAE = 0.0441 for this corner and design (on its error
+    F r - y); on r - y, the default, the prefilter's lag counts too:
 
-    >>> round(float(scores.corners.indices.iae[0]), 3)
-    0.044
+    >>> round(float(scores.corners.indices.iae[0]), 3), scores.error_signal
+    (0.044, 'F r - y')
+    >>> float(evaluate(joint1, paper, random=5).corners.indices.iae[0]) > 0.2
+    True
     """
     return step_scores(loop, as_design(design), **options)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -283,3 +284,74 @@ def test_bench_and_table_bad_input_exit_2(capsys, argv, message):
     assert code == EXIT_BAD_INPUT
     assert message in err
     assert stdout == ""
+
+
+def test_hinf_design_says_what_it_judged_and_require_all_sets_the_exit_code(capsys):
+    # Joint 1's H∞ design (results/manipulator/summary.md): certified in its scope (closed-loop
+    # stability, no max_norm), γ = 4.78 at the nominal plant (the LMI optimum 4.777), and it
+    # misses the loop's QFT specs (tracking_upper by 2.0 dB).
+    argv = ("design", MANIPULATOR, "--loop", "joint1", "--method", "hinf")
+    code, out, _ = run(capsys, *argv)
+    assert code == EXIT_OK  # --require scope, the default: today's exit code
+    headline, judged, gamma, *_ = out.splitlines()
+    assert "CERTIFIED (hinf scope)" in headline
+    assert judged.strip().startswith(
+        "certified in the hinf scope (closed-loop stability; no max_norm set) — all loop specs: "
+        "not met (tracking_upper -"
+    )
+    found = re.match(r"\s*γ = ([\d.]+) > 1: the weighted mixed-sensitivity specs W_S, W_U, W_T "
+                     r"are not met \(at the design plant K=0.825 T=0.05\); worst over the box "
+                     r"([\d.]+)$", gamma)  # fmt: skip
+    assert found and 1 < float(found.group(1)) < float(found.group(2))
+    code, out, _ = run(capsys, *argv, "--require", "all", "--json")
+    assert code == EXIT_FAILED  # not every spec of the loop is met
+    record = json.loads(out)
+    assert record["status"] == "certified" and record["gamma"] > 1
+
+
+def test_require_all_passes_a_design_that_meets_every_spec(capsys, tmp_path):
+    problem = tmp_path / "simple.toml"
+    problem.write_text(SIMPLE)  # QFT specs only: every spec is in the QFT scope
+    code, out, _ = run(
+        capsys, "design", str(problem), "--loop", "main", "--starts", "2", "--require", "all"
+    )
+    assert code == EXIT_OK
+    assert (
+        "certified in the qft scope (closed-loop stability, stability) — all loop specs: met" in out
+    )
+    assert "within the certificate's tolerance of ±1e-06 dB shown as 0" in out
+
+
+def test_evaluate_names_its_error_and_error_chooses_it(capsys):
+    argv = ("evaluate", MANIPULATOR, "--loop", "joint1", "--design", "paper_qft")
+    scores = {}
+    for error in ("reference", "prefiltered"):
+        code, out, _ = run(capsys, *argv, "--error", error, "--json")
+        assert code == EXIT_OK
+        scores[error] = json.loads(out)
+        assert scores[error]["error"] == error
+    assert scores["reference"]["error_signal"] == "r - y"
+    assert scores["prefiltered"]["error_signal"] == "F r - y"
+    # The issue's two numbers for this design: worst IAE 0.3016 on r - y (the bench summary),
+    # 0.066 on F r - y (the paper's convention): the prefilter's lag counts only in r - y.
+    worst = {e: s["random"]["worst"]["iae"] for e, s in scores.items()}
+    assert worst["reference"] > 3 * worst["prefiltered"]
+    _, default, _ = run(capsys, *argv, "--json")
+    assert json.loads(default) == scores["reference"]  # the loop's [evaluate] error: reference
+    _, text, _ = run(capsys, *argv, "--error", "prefiltered")
+    assert text.splitlines()[0].endswith("(error F r - y: --error prefiltered)")
+
+
+def test_bench_error_is_the_records_and_the_summary_captions(capsys, tmp_path):
+    problem = tmp_path / "bench.toml"
+    problem.write_text(BENCH_PROBLEM)
+    out = tmp_path / "out"
+    code, stdout, _ = run(
+        capsys, "bench", str(problem), "--methods", "reference", "--out", str(out),
+        "--samples", "3", "--no-plots", "--error", "prefiltered",
+    )  # fmt: skip
+    assert code == EXIT_OK
+    records = [json.loads(line) for line in (out / "records.jsonl").read_text().splitlines()]
+    assert {r["tracking"]["error"] for r in records} == {"prefiltered"}
+    assert "ISE, IAE, ITAE of the error F r - y (r - y without a prefilter)" in stdout
+    assert "the paper's convention" in (out / "paper.md").read_text()

@@ -149,6 +149,18 @@ def test_joint1_example_values(manipulator):
     assert loop.evaluate.samples == settings.EVALUATE_RANDOM_SAMPLES
     assert loop.evaluate.seed == settings.EVALUATE_SEED
     assert loop.evaluate.settling_band == settings.SETTLING_BAND
+    assert loop.evaluate.error == "reference"  # r - y unless a loop asks for F r - y
+
+
+def test_an_error_convention_is_read_and_can_be_overridden_for_every_loop(tmp_path, manipulator):
+    text = variant("horizon = 10", 'horizon = 10\nerror = "prefiltered"')
+    assert problem.load(write(tmp_path, text)).loop("joint1").evaluate.error == "prefiltered"
+    overridden = manipulator.with_error("prefiltered")
+    assert {loop.evaluate.error for loop in overridden.loops.values()} == {"prefiltered"}
+    assert manipulator.with_error(None) is manipulator
+    assert overridden.loop("joint2").evaluate.horizon == manipulator.loop("joint2").evaluate.horizon
+    with pytest.raises(SpecError, match="unknown error convention"):
+        manipulator.with_error("auto")
 
 
 def test_unknown_loop_and_reference(manipulator):
@@ -539,6 +551,18 @@ ERRORS = [
         r"a fraction in \(0, 1\)",
     ),
     (
+        "unknown error convention",
+        variant("horizon = 10", 'horizon = 10\nerror = "F r - y"'),
+        "loops.joint1.evaluate.error",
+        r"unknown value; expected one of \['reference', 'prefiltered'\]",
+    ),
+    (
+        "error convention not a string",
+        variant("horizon = 10", "horizon = 10\nerror = 1"),
+        "loops.joint1.evaluate.error",
+        "wrong type",
+    ),
+    (
         "reference syntax error",
         variant(CONTROLLER, 'controller = "43.5 + 8.5/s + 5*s +"'),
         "loops.joint1.reference.paper_qft.controller",
@@ -742,6 +766,7 @@ KEYS = st.one_of(
             "samples",
             "seed",
             "settling_band",
+            "error",
             "controller",
             "prefilter",
             "paper_qft",
