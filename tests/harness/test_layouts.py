@@ -200,6 +200,9 @@ def test_latex_is_balanced_and_escaped(stored, layout, tmp_path):
                 assert _unescaped(cell) == [], line
     if layout == "summary":
         assert latex_cell("odd_name & 100% #1 {x} ~y^ \\z $") in text
+        # The caption's symbols are LaTeX math, not characters pdflatex may not know.
+        assert r"$\gamma$ > 1" in text and r"$\pm$" in text
+    assert not set("γ∞±≤−—×") & set(text)
     if shutil.which("pdflatex"):
         source = tmp_path / "t.tex"
         source.write_text(

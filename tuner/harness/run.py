@@ -198,5 +198,9 @@ def _verdict(record: Mapping[str, Any]) -> str:
     if "certified" not in record:
         return f"{record['status'].upper()}: {record.get('diagnosis')}"
     verdict = "certified" if record["certified"] else "not certified"
+    every = "met" if record["all_specs"]["certified"] else "not met"
     seconds = record["timings"]["design"]
-    return f"{verdict} (design {seconds:.1f} s, scoring {record['timings']['score']:.1f} s)"
+    return (
+        f"{verdict} in its {record['scope']} scope, all specs {every} (design {seconds:.1f} s, "
+        f"scoring {record['timings']['score']:.1f} s)"
+    )

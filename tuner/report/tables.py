@@ -186,6 +186,14 @@ _LATEX_SPECIAL = {
     "}": r"\}",
     "~": r"\textasciitilde{}",
     "^": r"\textasciicircum{}",
+    # The captions' symbols, as math (pdflatex's utf8 input knows none of them).
+    "γ": r"$\gamma$",
+    "∞": r"$\infty$",
+    "±": r"$\pm$",
+    "≤": r"$\le$",
+    "−": "-",
+    "—": "---",
+    "×": r"$\times$",
 }
 
 
