@@ -55,7 +55,7 @@ class Hinf(Designer):
         Detail("gamma_statespace", "synthesis' own norm, on its rational plant"),
         Detail("gamma_optimal", "the LMI optimum"),
         Detail("gamma_bound", "the γ the controller was built for"),
-        Detail("gamma_worst", "the certified worst norm over the certificate's plants"),
+        Detail("gamma_worst", "the worst norm the certificate measured over its plants"),
         Detail("worst_plant", "where that is: parameters and frequency"),
         Detail("route", "the synthesis route whose controller was returned"),
         Detail("order", "the controller's order"),

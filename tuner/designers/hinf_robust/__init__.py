@@ -56,7 +56,7 @@ class HinfRobust(Designer):
     )  # fmt: skip
     details = (
         Detail("structure", "the controller structure, in words"),
-        Detail("gamma_worst", "the certified worst norm over the certificate's plants"),
+        Detail("gamma_worst", "the worst norm the certificate measured over its plants"),
         Detail("worst_plant", "where that is: parameters and frequency"),
         Detail("gamma_nominal", "the norm at the nominal plant"),
         Detail("gamma_design_set", "the norm over the design set"),
@@ -100,7 +100,7 @@ class HinfRobust(Designer):
         return options
 
     def lines(self, loop: Loop, record: Design) -> list[str]:
-        """Headline, the certified worst case and where, the gains, the controller."""
+        """Headline, the certificate's worst case and where, the gains, the controller."""
         d = record.details
         lines = [
             f"{loop.name}: hinf-robust {d['structure']} over the box: "
@@ -109,9 +109,10 @@ class HinfRobust(Designer):
         if "gamma_worst" in d:
             worst = d["worst_plant"]
             lines.append(
-                f"  gamma_worst = {d['gamma_worst']:.6g} (certified) at {worst['parameters']}, "
-                f"{worst['frequency']:.4g} rad/s; nominal {d['gamma_nominal']:.6g}; design set "
-                f"{d['gamma_design_set']:.6g}; {d['iterations']} iterations, {d['stop']}"
+                f"  gamma_worst = {d['gamma_worst']:.6g} (by the certificate) at "
+                f"{worst['parameters']}, {worst['frequency']:.4g} rad/s; nominal "
+                f"{d['gamma_nominal']:.6g}; design set {d['gamma_design_set']:.6g}; "
+                f"{d['iterations']} iterations, {d['stop']}"
             )
             if d["gains"]:
                 lines.append(

@@ -68,7 +68,7 @@ class ExchangeOptions(Options):
     rounds: int = option(6, help="rounds at most")
     add_plants: int = option(4, help="plants added per round")
     agreement: float = option(
-        1e-3, help="stop when the certified worst case is within this of the design-set γ"
+        1e-3, help="stop when the certificate's worst case is within this of the design-set γ"
     )
     cluster: tuple[float, ...] = option(
         CLUSTER, help="frequencies added around each worst frequency, and around each frequency "
