@@ -110,7 +110,7 @@ def test_gamma_at_most_one_nominally_but_not_over_the_box():
     text = texts.gamma_text(loop, {"gamma_nominal": 0.9}, every)
     assert text == (
         "γ = 0.9 ≤ 1: the weighted mixed-sensitivity specs W_S, W_U are met (at the nominal "
-        "plant); worst over the box 1.5 (> 1: not met on every plant); the certificate judges "
+        "plant); worst over the box 1.5 (> 1: not met on some plants); the certificate judges "
         "γ ≤ max_norm = 2"
     )
     # A design without a γ of its own (a QFT or a given design): the worst over the box.

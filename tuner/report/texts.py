@@ -136,7 +136,7 @@ def gamma_text(loop: Loop, details: Mapping[str, Any], everything: Certificate) 
     )
     if own:
         text += f"; worst over the box {worst:.4g}" + (
-            " (> 1: not met on every plant)" if met and not worst <= 1 else ""
+            " (> 1: not met on some plants)" if met and not worst <= 1 else ""
         )
     if loop.hinf.max_norm is not None:
         text += f"; the certificate judges γ ≤ max_norm = {loop.hinf.max_norm:g}"
