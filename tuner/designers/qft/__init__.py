@@ -30,7 +30,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from tuner.certificate import Scope
+from tuner.certificate import Scope, shown_margin, tolerance_note
 from tuner.designers.base import FILTER, INTEGRATOR, Designer, Detail, Flag
 from tuner.designers.qft.options import QFTOptions
 from tuner.designs import Design
@@ -113,11 +113,12 @@ class QFT(Designer):
         if record.prefilter is not None:
             lines.append(f"  F(s) = {tf_text(record.prefilter)}")
         rows = [
-            {"spec": spec["name"], "": verdict(spec["passed"]), "margin dB": spec["margin_db"],
-             "w rad/s": spec["frequency"]}
+            {"spec": spec["name"], "": verdict(spec["passed"]),
+             "margin dB": shown_margin(spec["margin_db"]), "w rad/s": spec["frequency"]}
             for spec in (record.certificate or {}).get("specs", [])
         ]  # fmt: skip
-        return [*lines, text_table(rows), *diagnosis_lines(record)]
+        caption = [f"  certificate ({tolerance_note()}):"] if rows else []
+        return [*lines, *caption, text_table(rows), *diagnosis_lines(record)]
 
 
 def _float_list(text: str, flag: str) -> list[float]:
