@@ -54,7 +54,7 @@ def test_a_near_miss_prints_as_a_sentence_and_in_the_headline():
     record = QFT.record(LOOP, missing_by(0.0003), QFT.options(), watch=Stopwatch())
     assert record.status is Status.INFEASIBLE
     headline, _, line = Designer.lines(QFT, LOOP, record)
-    assert "INFEASIBLE, a near miss (by 0.0003 dB)" in headline
+    assert "INFEASIBLE (qft scope), a near miss (by 0.0003 dB)" in headline
     assert line.startswith(
         "  diagnosis: the sensitivity bound (|S|) missed by 0.0003 dB at 1 rad/s (worst plant "
         "K=1): a near miss"
@@ -66,7 +66,8 @@ def test_a_near_miss_prints_as_a_sentence_and_in_the_headline():
 def test_a_clear_miss_is_no_near_miss():
     record = QFT.record(LOOP, missing_by(3.0), QFT.options(), watch=Stopwatch())
     headline, _, line = Designer.lines(QFT, LOOP, record)
-    assert headline.startswith("main: qft: INFEASIBLE, ") and "near miss" not in headline
+    assert headline.startswith("main: qft: INFEASIBLE (qft scope), ")
+    assert "near miss" not in headline
     assert "missed by 3 dB" in line and "near miss" not in line
 
 

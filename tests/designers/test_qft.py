@@ -605,7 +605,7 @@ def test_a_near_miss_is_said_in_the_qft_printout():
                "iterations": 1, "gains": {"k": k}, "hf_gain": k}  # fmt: skip
     record = DESIGNER.record(loop, TF((k,), (1.0,)), DEFAULTS, details=details, watch=Stopwatch())
     lines = DESIGNER.lines(loop, record)
-    assert "INFEASIBLE, a near miss (by 0.0003 dB) after 1 round(s)" in lines[0]
+    assert "INFEASIBLE (qft scope), a near miss (by 0.0003 dB) after 1 round(s)" in lines[0]
     assert lines[-1].startswith(
         "  diagnosis: the sensitivity bound (|S|) missed by 0.0003 dB at 1 rad/s (worst plant "
         "K=1): a near miss (within 0.1 dB); try more starts (--starts) first, else"

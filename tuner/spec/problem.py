@@ -49,7 +49,7 @@ MAGNITUDE_KEYS = ("bound", *BAND_KEYS)
 TRACKING_KEYS = ("lower", "upper", *BAND_KEYS)
 HINF_KEYS = ("WS", "WU", "WT", "max_norm", "optimum")
 OPTIMUM_KEYS = ("gamma", "source")
-EVALUATE_KEYS = ("horizon", "samples", "seed", "settling_band")
+EVALUATE_KEYS = ("horizon", "samples", "seed", "settling_band", "error")
 REFERENCE_KEYS = ("controller", "prefilter", "description")
 
 
