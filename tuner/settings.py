@@ -116,6 +116,26 @@ PLOT_STEP_POINTS = 401
 #: many, log-spaced from decades below to decades above the nominal loop's crossover.
 PLOT_DESIGN_POINTS = 8
 PLOT_DESIGN_DECADES = (2.0, 1.0)
+#: Most frequencies named in a figure's legend and labelled on a Nichols chart (a selection
+#: log-spread over the design frequencies; the others keep their colour, unnamed).
+PLOT_LEGEND_FREQUENCIES = 8
+#: Least distance between two frequency labels on a Nichols chart, as a fraction of the axes
+#: (closer ones are left unlabelled, so labels never overlap).
+PLOT_LABEL_SPACING = 0.07
+#: Phase window of the Nichols charts and the Bode phase: one turn centred on the critical point
+#: nearest the nominal loop's gain crossover, widened to the loop's phases where its magnitude
+#: lies within this many dB of 0 dB, at most PLOT_PHASE_SPAN_MAX degrees wide.
+PLOT_PHASE_WINDOW_DB = 10.0
+PLOT_PHASE_SPAN_MAX = 720.0
+#: Plants drawn as curves in the Nyquist chart (nominal first, then corners, then edges).
+PLOT_NYQUIST_PLANTS = 9
+#: The Nyquist chart shows the loops where |L| is at most this, around the critical point.
+PLOT_NYQUIST_RADIUS = 3.0
+#: An open-loop pole counts as in the right half-plane (Nyquist chart's note) where its real part
+#: exceeds this times the largest pole's modulus (an integrator's computed root is ~1e-16 off).
+PLOT_RHP_TOLERANCE = 1e-9
+#: Depth (dB) the nominal-loop Nichols chart shows beyond its bounds' magnitudes.
+PLOT_NICHOLS_DB_MARGIN = 40.0
 
 # --- Loop margins (tuner.lti.margins) ----------------------------------------------------------
 #: Points of the log grid on which gain/phase crossovers and the |S|, |T| peaks are located, and

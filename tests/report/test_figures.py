@@ -1,16 +1,17 @@
 """Tests of tuner.report.figures: every figure is drawn from hand-made data and written as a
-complete PNG, atomically, or not at all; importing the figures imports neither matplotlib nor
-the harness."""
+complete PNG, atomically, or not at all, without a warning (this module runs with warnings as
+errors); importing the figures imports neither matplotlib nor the harness."""
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from tuner.report.figures import bench, hinf, qft, robot, sweep
+from tuner.report.figures import bench, hinf, loops, qft, robot, sweep
 from tuner.report.figures.data import (
     BenchData,
     BoundCurve,
@@ -40,6 +41,17 @@ from tuner.report.figures.data import (
     ValidationData,
     Worst,
 )
+from tuner.report.figures.data_loops import (
+    BodeData,
+    BodePanel,
+    Circle,
+    Envelope,
+    NyquistCurves,
+    NyquistData,
+)
+
+#: A warning while drawing (a legend that does not fit, a degenerate axis) fails the test.
+pytestmark = pytest.mark.filterwarnings("error")
 
 #: The first eight bytes of every PNG file (PNG specification, section 5.2).
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -47,7 +59,7 @@ W = np.array([0.5, 2.0, 8.0])
 FREQUENCIES = np.logspace(-2, 2, 60)
 TIME = np.linspace(0.0, 5.0, 50)
 #: Every module of tuner.report.figures.
-MODULES = ("base", "bench", "data", "hinf", "qft", "robot", "sweep")
+MODULES = ("base", "bench", "data", "data_loops", "hinf", "loops", "qft", "robot", "sweep")
 
 
 def _is_png(path) -> bool:
@@ -63,7 +75,15 @@ def _only(folder, *names: str) -> None:
 def _templates() -> TemplatesData:
     phase = -90.0 - np.array([[10.0, 30.0, 60.0], [12.0, 40.0, 80.0], [8.0, 35.0, 70.0]])
     magnitude = np.array([[20.0, 5.0, -10.0], [22.0, 6.0, -12.0], [18.0, 4.0, -11.0]])
-    return TemplatesData(W, phase, magnitude, "Plant templates (3 parameter points)")
+    return TemplatesData(W, phase, magnitude, "Plant templates (3 parameter points)", (0.5, 8.0))
+
+
+def _many_templates(count: int = 120) -> TemplatesData:
+    """``count`` design frequencies, two named: the legend stays bounded however many."""
+    w = np.logspace(-3, 3, count)
+    phase = -90.0 - 80.0 * np.vstack([np.tanh(w), np.tanh(1.2 * w)])
+    magnitude = -20.0 * np.log10(w)[None, :] + np.array([[0.0], [2.0]])
+    return TemplatesData(w, phase, magnitude, "many", (float(w[0]), float(w[-1])))
 
 
 def _bounds(nominal: NominalLoop | None = None) -> BoundsData:
@@ -76,13 +96,14 @@ def _bounds(nominal: NominalLoop | None = None) -> BoundsData:
         BoundCurve(2.0, phase, open_ended, np.where(np.isnan(open_ended), np.nan, 3.0)),
     )
     shifts = (0.0,) if nominal is None else (-360.0, 0.0)
-    return BoundsData(W, curves, shifts, nominal, "QFT bounds")
+    window = None if nominal is None else ((-540.0, -90.0), (-50.0, 50.0))
+    return BoundsData(W, curves, shifts, nominal, "QFT bounds", (0.5,), window)
 
 
 def _nominal() -> NominalLoop:
     phase = np.linspace(-100.0, -500.0, 80)
     magnitude = np.linspace(40.0, -40.0, 80)
-    marks = (NominalMark(0.5, -150.0, 20.0), NominalMark(8.0, -400.0, -20.0))
+    marks = (NominalMark(0.5, -150.0, 20.0), NominalMark(8.0, -400.0, -20.0, labelled=False))
     return NominalLoop(phase, magnitude, marks)
 
 
@@ -110,6 +131,30 @@ def _sigma() -> SigmaData:
     return SigmaData(FREQUENCIES, (panel, panel), "sigma, achieved γ = 1", "synthesis plant")
 
 
+def _bode(designs: int = 1) -> BodeData:
+    value = 10.0 / (1j * FREQUENCIES * (1j * FREQUENCIES + 1.0))
+    gain = Envelope("qft", np.abs(value), 0.8 * np.abs(value), 1.2 * np.abs(value))
+    phase = np.degrees(np.unwrap(np.angle(value)))
+    turn = Envelope("qft", phase, phase - 10.0, phase + 10.0)
+    bound = Limit(np.where(FREQUENCIES < 10.0, 1.3, np.nan), "stability spec <= 1.3")
+    weight = Limit(np.full_like(FREQUENCIES, 2.0), "1/|W_T| (H∞ weight)", ":", frames=False)
+    panels = (
+        BodePanel("|L|", (gain,) * designs, guides=(0.0,)),
+        BodePanel("phase of L", (turn,) * designs, phase=True, window=(-360.0, 0.0),
+                  guides=(-180.0,)),  # fmt: skip
+        BodePanel("|T|", (gain,) * designs, (bound, weight)),
+    )
+    return BodeData(FREQUENCIES, panels, "Bode")
+
+
+def _nyquist(designs: int = 1) -> NyquistData:
+    value = 10.0 / (1j * FREQUENCIES * (1j * FREQUENCIES + 1.0))
+    family = np.vstack([value, 1.2 * value, np.full_like(value, np.nan)])
+    curves = tuple(NyquistCurves(f"design {k}", family) for k in range(designs))
+    circles = (Circle(-2.45, 1.88, "|T| = 1.3"), Circle(-1.0, 0.5, "|S| = 2"))
+    return NyquistData(curves, circles, (-4.0, 2.0, -3.0, 3.0), "Nyquist", "no RHP pole")
+
+
 def _method_steps() -> MethodStepsData:
     y = np.vstack([1.0 - np.exp(-TIME), np.full_like(TIME, np.nan)])
     designs = (
@@ -123,7 +168,8 @@ def _method_steps() -> MethodStepsData:
 def _summary() -> SummaryData:
     values = np.array([[1.0, 2.0], [30.0, np.nan]])  # a decade or more: a log axis
     panels = (SummaryPanel("IAE", values), SummaryPanel("ITAE", values / 10.0 + 1.0))
-    return SummaryData(("joint1", "joint2"), ("qft", "hinf"), panels, "summary")
+    verdicts = np.array([["all", "scope"], ["no", ""]], dtype=object)
+    return SummaryData(("joint1", "joint2"), ("qft", "hinf"), panels, "summary", verdicts)
 
 
 def _sweep(pareto: bool = True) -> SweepData:
@@ -155,6 +201,11 @@ def _robot(linear: bool) -> RobotCaseData:
     ("draw", "data"),
     [
         (qft.nichols_templates, _templates()),
+        (qft.nichols_templates, _many_templates()),
+        (loops.bode, _bode()),
+        (loops.bode, _bode(designs=3)),
+        (loops.nyquist, _nyquist()),
+        (loops.nyquist, _nyquist(designs=3)),
         (qft.nichols_bounds, _bounds()),
         (qft.nichols_bounds, _bounds(_nominal())),
         (qft.validation, _validation()),
@@ -180,9 +231,27 @@ def test_the_nominal_loop_changes_the_bounds_chart(tmp_path):
     assert alone.read_bytes() != shaped.read_bytes()
 
 
+def test_a_legend_names_the_frequencies_it_is_handed_only(tmp_path):
+    few = qft.nichols_templates(_many_templates(), tmp_path / "few.png")
+    many = _many_templates()
+    named = TemplatesData(many.frequencies, many.phase, many.magnitude, "many",
+                          tuple(float(w) for w in many.frequencies[::3]))  # fmt: skip
+    crowded = qft.nichols_templates(named, tmp_path / "crowded.png")
+    assert few.read_bytes() != crowded.read_bytes()
+
+
+def test_the_summary_draws_the_verdicts(tmp_path):
+    plain = dataclasses.replace(_summary(), verdicts=None)
+    marked = bench.summary(_summary(), tmp_path / "marked.png")
+    unmarked = bench.summary(plain, tmp_path / "plain.png")
+    assert marked.read_bytes() != unmarked.read_bytes()
+
+
 @pytest.mark.slow
-def test_a_loop_shaping_set_writes_its_five_files(tmp_path):
-    data = LoopShapingData(_templates(), _bounds(), _bounds(_nominal()), _validation(), _steps())
+def test_a_loop_shaping_set_writes_its_seven_files(tmp_path):
+    data = LoopShapingData(
+        _templates(), _bounds(), _bounds(_nominal()), _validation(), _steps(), _bode(), _nyquist()
+    )
     written = qft.loop_shaping(data, tmp_path / "figures")
     assert [p.name for p in written] == list(qft.FIGURES)
     assert all(_is_png(p) for p in written)
@@ -190,16 +259,21 @@ def test_a_loop_shaping_set_writes_its_five_files(tmp_path):
 
 
 def test_a_mixed_sensitivity_set_writes_sigma_and_steps(tmp_path):
-    written = hinf.mixed_sensitivity(MixedSensitivityData(_sigma(), _steps()), tmp_path)
-    assert [p.name for p in written] == ["sigma.png", "steps.png"] == list(hinf.FIGURES)
+    data = MixedSensitivityData(_sigma(), _steps(), _bode(), _nyquist())
+    written = hinf.mixed_sensitivity(data, tmp_path)
+    names = ["sigma.png", "steps.png", "bode.png", "nyquist.png"]
+    assert [p.name for p in written] == names == list(hinf.FIGURES)
     _only(tmp_path, *hinf.FIGURES)
 
 
 def test_a_benchmark_writes_steps_per_loop_and_the_summary(tmp_path):
-    data = BenchData({"joint1": _method_steps(), "joint2": _method_steps()}, _summary())
+    steps = {"joint1": _method_steps(), "joint2": _method_steps()}
+    data = BenchData(steps, _summary(), {"joint1": _bode(2)}, {"joint1": _nyquist(2)})
     written = bench.benchmark(data, tmp_path / "figures")
-    assert [p.name for p in written] == ["steps_joint1.png", "steps_joint2.png", "summary.png"]
-    _only(tmp_path / "figures", "steps_joint1.png", "steps_joint2.png", "summary.png")
+    names = ["steps_joint1.png", "bode_joint1.png", "nyquist_joint1.png", "steps_joint2.png",
+             "summary.png"]  # fmt: skip
+    assert [p.name for p in written] == names
+    _only(tmp_path / "figures", *names)
 
 
 @pytest.mark.parametrize(("pareto", "names"), [(True, ["history.png", "pareto.png"]),

@@ -32,6 +32,7 @@ from tuner.harness.figures_design import (
     step_times,
     tracking_models,
 )
+from tuner.harness.figures_loops import bode_data, nyquist_data
 from tuner.harness.records import value
 from tuner.report.figures import bench, hinf, qft, sweep
 from tuner.report.figures.data import (
@@ -98,7 +99,7 @@ def write_design_figures(
 ) -> list[Path]:
     """Draw :func:`design_data` into ``folder`` (created if missing): ``templates.png``,
     ``bounds.png``, ``nominal_loop.png``, ``validation.png``, ``steps.png`` (loop-shaping) or
-    ``sigma.png``, ``steps.png`` (mixed-sensitivity).
+    ``sigma.png``, ``steps.png`` (mixed-sensitivity), then ``bode.png`` and ``nyquist.png``.
 
     Returns
     -------
@@ -157,7 +158,20 @@ def summary_data(records: Sequence[Mapping[str, Any]]) -> SummaryData:
         for (loop, label), r in by_key.items():
             values[labels.index(label), loops.index(loop)] = _positive(value(r, quantity))
         panels.append(SummaryPanel(title, values))
-    return SummaryData(loops, labels, tuple(panels), "Benchmark summary (lower is better)")
+    verdicts = np.full((len(labels), len(loops)), "", dtype=object)
+    for (loop, label), r in by_key.items():
+        verdicts[labels.index(label), loops.index(loop)] = verdict(r)
+    title = "Benchmark summary (lower is better; fill: the certificate's verdict)"
+    return SummaryData(loops, labels, tuple(panels), title, verdicts)
+
+
+def verdict(record: Mapping[str, Any]) -> str:
+    """A record's certificate verdict (:data:`tuner.report.figures.data.VERDICTS`): ``all``
+    where certified against every spec of the loop, ``scope`` where only in its designer's
+    scope, else ``no``."""
+    if value(record, "all_specs") is True:
+        return "all"
+    return "scope" if value(record, "certified") is True else "no"
 
 
 def bench_data(
@@ -165,14 +179,14 @@ def bench_data(
     designs: Mapping[str, Mapping[str, Design]],
     records: Sequence[Mapping[str, Any]],
 ) -> BenchData:
-    """The benchmark's figures: :func:`method_steps_data` of every loop with designs
-    (``{loop_name: {label: Design}}``) and the :func:`summary_data` of its ``records``."""
-    steps = {
-        name: method_steps_data(problem.loop(name), chosen)
-        for name, chosen in designs.items()
-        if chosen
-    }
-    return BenchData(steps, summary_data(records))
+    """The benchmark's figures: :func:`method_steps_data`, Bode and Nyquist of every loop with
+    designs (``{loop_name: {label: Design}}``), and the :func:`summary_data` of its
+    ``records``."""
+    chosen = {name: found for name, found in designs.items() if found}
+    steps = {name: method_steps_data(problem.loop(name), found) for name, found in chosen.items()}
+    bode = {name: bode_data(problem.loop(name), found) for name, found in chosen.items()}
+    nyquist = {name: nyquist_data(problem.loop(name), found) for name, found in chosen.items()}
+    return BenchData(steps, summary_data(records), bode, nyquist)
 
 
 def write_bench_figures(
@@ -181,8 +195,8 @@ def write_bench_figures(
     records: Sequence[Mapping[str, Any]],
     folder: str | Path,
 ) -> list[Path]:
-    """Draw :func:`bench_data` into ``folder`` (created if missing): ``steps_LOOP.png`` per loop
-    with designs, then ``summary.png``.
+    """Draw :func:`bench_data` into ``folder`` (created if missing): ``steps_LOOP.png``,
+    ``bode_LOOP.png`` and ``nyquist_LOOP.png`` per loop with designs, then ``summary.png``.
 
     Returns
     -------

@@ -2,10 +2,15 @@
 figures only draw.
 
 - loop-shaping (:func:`loop_shaping_data`): the templates and bounds at the design frequencies
-  (:func:`design_frequencies`), the nominal loop over them, the closed loops of sampled plants
-  against every QFT spec (:func:`validation_data`) and the step responses (:func:`steps_data`);
+  (:func:`design_frequencies`), the nominal loop over them (in the phase window where the loop
+  crosses over, :func:`tuner.harness.figures_loops.phase_window`), the closed loops of sampled
+  plants against every QFT spec (:func:`validation_data`), the step responses
+  (:func:`steps_data`), and Bode and Nyquist over the family (:mod:`tuner.harness.figures_loops`);
 - mixed-sensitivity (:func:`mixed_sensitivity_data`): the weighted closed loops against the
-  inverse weights (:func:`sigma_data`) and the step responses.
+  inverse weights (:func:`sigma_data`), the step responses, Bode and Nyquist.
+
+A legend names at most ``settings.PLOT_LEGEND_FREQUENCIES`` frequencies, and a Nichols chart
+labels as many marks at most, none overlapping.
 """
 
 from __future__ import annotations
@@ -18,6 +23,14 @@ import numpy as np
 from tuner import scoring, settings
 from tuner.designs import Design
 from tuner.lti import poly
+from tuner.harness.figures_loops import (
+    bode_data,
+    nyquist_data,
+    phase_window,
+    select_frequencies,
+    spaced_labels,
+    unwrapped_phase,
+)
 from tuner.lti.grid import crossover_grid, crossover_range, log_grid
 from tuner.lti.response import LoopResponse, freqresp
 from tuner.lti.tf import Rational
@@ -65,13 +78,17 @@ def loop_shaping_data(
     found = templates(loop.plant, design_frequencies(loop, record, frequencies))
     by_w = bounds(loop, found)
     w = log_grid(float(found.w[0]) / 10.0, float(found.w[-1]) * 10.0, settings.PLOT_FREQ_POINTS)
-    curve = nominal_loop(nominal_response(loop, record, w), w, sorted(float(x) for x in by_w))
+    delay = float(loop.plant.evaluate(loop.plant.nominal_sample()).delay[0])
+    marked = sorted(float(x) for x in by_w)
+    curve = nominal_loop(nominal_response(loop, record, w), w, marked, delay)
     return LoopShapingData(
         templates_data(found),
         bounds_data(by_w),
         bounds_data(by_w, curve),
         validation_data(loop, record),
         steps_data(loop, record),
+        bode_data(loop, {record.method: record}),
+        nyquist_data(loop, {record.method: record}),
     )
 
 
@@ -94,28 +111,76 @@ def design_frequencies(
 
 
 def templates_data(found: Templates) -> TemplatesData:
-    """The templates on the Nichols chart."""
+    """The templates on the Nichols chart, each moved by whole turns so that its nominal point
+    lies in (-360, 0] (a dead time's phase would spread them over many turns), and the
+    frequencies the legend names (:func:`select_frequencies`)."""
+    phase = found.phase_deg()
+    turns = np.ceil(phase[0] / 360.0)
+    phase = phase - 360.0 * turns[None, :]
+    note = ", phases moved by whole turns into [-360, 0]" if np.any(turns != turns[0]) else ""
+    w = np.asarray(found.w, dtype=float)
     return TemplatesData(
-        np.asarray(found.w, dtype=float),
-        found.phase_deg(),
+        w,
+        phase,
         found.magnitude_db(),
-        f"Plant templates ({len(found.samples)} parameter points)",
+        f"Plant templates ({len(found.samples)} parameter points{note})",
+        select_frequencies(w),
     )
 
 
 def bounds_data(
     by_w: Mapping[float, Sequence[Bound]], nominal: NominalLoop | None = None
 ) -> BoundsData:
-    """The composite bound (:func:`tuner.qft_charts.bounds.intersect`) of each design frequency,
-    repeated every 360 degrees across the ``nominal`` loop's phases (:func:`phase_shifts`)."""
+    """The composite bound (:func:`tuner.qft_charts.bounds.intersect`) of each design frequency
+    and the frequencies the legend names (:func:`select_frequencies`). With a ``nominal`` loop:
+    the chart's window (:func:`nichols_window`), the bounds repeated every 360 degrees across it
+    (:func:`phase_shifts`), and the loop's marks within it, labelled where no labels overlap."""
     keys = np.array(sorted(float(w) for w in by_w))
     curves = []
     for w, found in sorted((float(w), b) for w, b in by_w.items() if b):
         composite = intersect(list(found))
         curves.append(BoundCurve(w, composite.phase, composite.lower, composite.upper))
-    shifts = phase_shifts(nominal.phase if nominal is not None else None)
-    title = "Nominal loop over its bounds" if nominal is not None else "QFT bounds"
-    return BoundsData(keys, tuple(curves), shifts, nominal, title)
+    named = select_frequencies([c.frequency for c in curves])
+    if nominal is None:
+        return BoundsData(keys, tuple(curves), (0.0,), None, "QFT bounds", named)
+    window = nichols_window(curves, nominal)
+    (low, high), _ = window
+    inside = [m for m in nominal.marks if low <= m.phase <= high]
+    labelled = spaced_labels(
+        np.array([m.phase for m in inside]), np.array([m.magnitude for m in inside]), window,
+        np.array([m.frequency in named for m in inside], dtype=bool),
+    )  # fmt: skip
+    marks = tuple(
+        NominalMark(m.frequency, m.phase, m.magnitude, bool(on))
+        for m, on in zip(inside, labelled, strict=True)
+    )
+    shown = NominalLoop(nominal.phase, nominal.magnitude, marks)
+    shifts = phase_shifts(np.array([low, high]))
+    title = "Nominal loop over its bounds"
+    return BoundsData(keys, tuple(curves), shifts, shown, title, named, window)
+
+
+def nichols_window(
+    curves: Sequence[BoundCurve], nominal: NominalLoop
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The axes of the nominal-loop chart: the loop's :func:`phase_window`, and the magnitudes
+    of the finite bound edges and of the loop's marks within it (at most
+    ``settings.PLOT_NICHOLS_DB_MARGIN`` beyond the bounds), padded."""
+    low, high = phase_window(nominal.phase, nominal.magnitude)
+    edges = np.concatenate(
+        [np.zeros(0)] + [v[np.isfinite(v)] for c in curves for v in (c.lower, c.upper)]
+    )
+    marks = np.array([m.magnitude for m in nominal.marks if low <= m.phase <= high])
+    inside = (nominal.phase >= low) & (nominal.phase <= high)
+    values = np.concatenate([edges, marks[np.isfinite(marks)]])
+    if values.size == 0:
+        values = nominal.magnitude[inside & np.isfinite(nominal.magnitude)]
+    bottom, top = (float(values.min()), float(values.max())) if values.size else (-20.0, 20.0)
+    if edges.size:
+        bottom = max(bottom, float(edges.min()) - settings.PLOT_NICHOLS_DB_MARGIN)
+        top = min(top, float(edges.max()) + settings.PLOT_NICHOLS_DB_MARGIN)
+    pad = max(5.0, 0.1 * (top - bottom))
+    return (low, high), (bottom - pad, top + pad)
 
 
 def nominal_response(loop: Loop, record: Design, w: np.ndarray) -> np.ndarray:
@@ -124,12 +189,14 @@ def nominal_response(loop: Loop, record: Design, w: np.ndarray) -> np.ndarray:
     return (freqresp(plant, w) * freqresp(record.controller, w))[0]
 
 
-def nominal_loop(value: np.ndarray, w: np.ndarray, frequencies: Sequence[float]) -> NominalLoop:
+def nominal_loop(
+    value: np.ndarray, w: np.ndarray, frequencies: Sequence[float], delay: float = 0.0
+) -> NominalLoop:
     """The nominal loop ``value`` at increasing ``w`` on the Nichols chart: its phase unwrapped
-    along w and shifted by a multiple of 360 so that it starts in (-360, 0], and each of
-    ``frequencies`` within ``w`` marked on it (log-interpolated)."""
-    phase = np.degrees(np.unwrap(np.angle(value)))
-    phase -= 360.0 * np.ceil(phase[0] / 360.0)
+    along w (its dead time ``delay``, s, exactly: :func:`unwrapped_phase`) and shifted by a
+    multiple of 360 so that it starts in (-360, 0], and each of ``frequencies`` within ``w``
+    marked on it (log-interpolated)."""
+    phase = unwrapped_phase(value, w, delay)[0]
     mag = db(np.abs(value))
     marked = [x for x in frequencies if w[0] <= x <= w[-1]]
     at_phase = np.interp(np.log(marked), np.log(w), phase)
@@ -312,8 +379,14 @@ def _step(num: np.ndarray, den: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def mixed_sensitivity_data(loop: Loop, record: Design) -> MixedSensitivityData:
-    """The figures of a mixed-sensitivity design: :func:`sigma_data` and :func:`steps_data`."""
-    return MixedSensitivityData(sigma_data(loop, record), steps_data(loop, record))
+    """The figures of a mixed-sensitivity design: :func:`sigma_data`, :func:`steps_data`, and
+    Bode and Nyquist over the family."""
+    return MixedSensitivityData(
+        sigma_data(loop, record),
+        steps_data(loop, record),
+        bode_data(loop, {record.method: record}),
+        nyquist_data(loop, {record.method: record}),
+    )
 
 
 def sigma_data(loop: Loop, record: Design) -> SigmaData:

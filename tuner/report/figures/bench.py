@@ -1,24 +1,31 @@
 """Figures of a benchmark (``tuner bench``): every design's unit-step responses at the corners
-(:func:`method_steps`) and bars of the summary (:func:`summary`); :func:`benchmark` writes them
-into a folder as ``steps_LOOP.png`` and :data:`SUMMARY`."""
+(:func:`method_steps`), bars of the summary with each design's certificate verdict
+(:func:`summary`), and every design's Bode and Nyquist over each loop's family
+(:mod:`tuner.report.figures.loops`); :func:`benchmark` writes them into a folder as
+``steps_LOOP.png``, ``bode_LOOP.png``, ``nyquist_LOOP.png`` and :data:`SUMMARY`."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from tuner.report.figures import loops
 from tuner.report.figures.base import colours, figure, save
-from tuner.report.figures.data import BenchData, MethodStepsData, SummaryData
+from tuner.report.figures.data import VERDICTS, BenchData, MethodStepsData, SummaryData
 from tuner.report.figures.qft import MODEL_STYLES
 
 #: The summary's file name in :func:`benchmark`.
 SUMMARY = "summary.png"
+#: How a bar shows its design's verdict (:data:`VERDICTS`): filled or not, and its hatch.
+VERDICT_STYLES = {"all": (True, None), "scope": (True, "///"), "no": (False, "xx")}
 
 
 def benchmark(data: BenchData, folder: str | Path) -> list[Path]:
-    """Each loop's :func:`method_steps` as ``steps_LOOP.png``, then the :func:`summary`, into
-    ``folder`` (created if missing).
+    """Each loop's :func:`method_steps` as ``steps_LOOP.png``, its Bode and Nyquist as
+    ``bode_LOOP.png`` and ``nyquist_LOOP.png``, then the :func:`summary`, into ``folder``
+    (created if missing).
 
     Returns
     -------
@@ -26,9 +33,13 @@ def benchmark(data: BenchData, folder: str | Path) -> list[Path]:
         The written files.
     """
     folder = Path(folder)
-    written = [
-        method_steps(steps, folder / f"steps_{name}.png") for name, steps in data.steps.items()
-    ]
+    written = []
+    for name, steps in data.steps.items():
+        written.append(method_steps(steps, folder / f"steps_{name}.png"))
+        if name in data.bode:
+            written.append(loops.bode(data.bode[name], folder / f"bode_{name}.png"))
+        if name in data.nyquist:
+            written.append(loops.nyquist(data.nyquist[name], folder / f"nyquist_{name}.png"))
     return [*written, summary(data.summary, folder / SUMMARY)]
 
 
@@ -62,7 +73,10 @@ def method_steps(data: MethodStepsData, path: str | Path) -> Path:
 
 def summary(data: SummaryData, path: str | Path) -> Path:
     """Grouped bars of the benchmark's key quantities: one panel per quantity, loops along the
-    axis, one bar per design (log scale where a panel spans a decade; NaN leaves a gap).
+    axis, one bar per design (log scale where a panel spans a decade; NaN leaves a gap); each
+    bar's fill says its design's verdict (:data:`VERDICT_STYLES`: solid certified against every
+    spec, hatched and pale certified in its designer's scope only, outlined and crossed not
+    certified).
 
     Returns
     -------
@@ -72,10 +86,14 @@ def summary(data: SummaryData, path: str | Path) -> Path:
     loops, labels = data.loops, data.designs
     fig, axes = figure(len(data.panels), height=2.6 * len(data.panels) + 0.8)
     width = 0.8 / max(len(labels), 1)
+    verdicts = data.verdicts
     for ax, panel in zip(axes, data.panels, strict=True):
         for j, (label, colour) in enumerate(zip(labels, colours(len(labels)), strict=True)):
             x = np.arange(len(loops)) + (j - (len(labels) - 1) / 2) * width
-            ax.bar(x, panel.values[j], width=width, color=colour, label=label)
+            for k in range(len(loops)):
+                verdict = verdicts[j, k] if verdicts is not None else "all"
+                ax.bar(x[k], panel.values[j, k], width=width, **_verdict_style(verdict, colour),
+                       label=label if k == 0 else None)  # fmt: skip
         finite = panel.values[np.isfinite(panel.values)]
         # A log axis where the values span a decade or more (else it only blurs the ticks).
         if finite.size and finite.max() >= 10 * finite.min():
@@ -83,6 +101,16 @@ def summary(data: SummaryData, path: str | Path) -> Path:
         ax.set_xticks(np.arange(len(loops)), loops)
         ax.set_title(panel.title, fontsize="medium")
         ax.grid(True, axis="y", alpha=0.3)
-    axes[0].legend(fontsize="small", loc="best", ncol=min(len(labels), 4))
+    if verdicts is not None:
+        for code in VERDICT_STYLES:
+            axes[0].bar([], [], **_verdict_style(code, "grey"), label=VERDICTS[code])
+    fig.legend(fontsize="small", loc="outside right upper")
     fig.suptitle(data.title)
     return save(fig, path)
+
+
+def _verdict_style(verdict: str, colour: Any) -> dict[str, Any]:
+    """The bar style of a verdict (:data:`VERDICT_STYLES`; an unknown one, as certified)."""
+    filled, hatch = VERDICT_STYLES.get(verdict, VERDICT_STYLES["all"])
+    edge = "white" if filled and hatch else colour
+    return {"color": colour, "fill": filled, "hatch": hatch, "edgecolor": edge, "linewidth": 1.2}

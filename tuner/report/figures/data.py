@@ -12,8 +12,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from tuner.report.figures.data_loops import BodeData, NyquistData
 
 # --- shared pieces ----------------------------------------------------------------------------
 
@@ -49,12 +53,15 @@ class TemplatesData:
         ``(N, K)`` phase (deg) and magnitude (dB) of every plant sample; row 0 is the nominal.
     title
         The figure's title.
+    named
+        The frequencies named in the legend (a bounded selection of ``frequencies``).
     """
 
     frequencies: np.ndarray
     phase: np.ndarray
     magnitude: np.ndarray
     title: str
+    named: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -71,11 +78,13 @@ class BoundCurve:
 
 @dataclass(frozen=True)
 class NominalMark:
-    """A design frequency marked on the nominal loop, at its phase (deg) and magnitude (dB)."""
+    """A design frequency marked on the nominal loop, at its phase (deg) and magnitude (dB);
+    ``labelled``: its frequency is written beside it (labels chosen so that none overlap)."""
 
     frequency: float
     phase: float
     magnitude: float
+    labelled: bool = True
 
 
 @dataclass(frozen=True)
@@ -104,6 +113,10 @@ class BoundsData:
         The nominal loop drawn over the bounds, or None.
     title
         The figure's title.
+    named
+        The frequencies named in the legend (a bounded selection of ``frequencies``).
+    window
+        ``((low, high) deg, (low, high) dB)``: the axes' limits, or None to fit the bounds.
     """
 
     frequencies: np.ndarray
@@ -111,6 +124,8 @@ class BoundsData:
     shifts: tuple[float, ...]
     nominal: NominalLoop | None
     title: str
+    named: tuple[float, ...] = ()
+    window: tuple[tuple[float, float], tuple[float, float]] | None = None
 
 
 # --- validation over the family ---------------------------------------------------------------
@@ -279,12 +294,23 @@ class SummaryPanel:
 @dataclass(frozen=True)
 class SummaryData:
     """Grouped bars of the benchmark's key quantities: the loops along the axis, one bar per
-    design, one panel per quantity."""
+    design, one panel per quantity; ``verdicts``: ``(D, L)`` what each design's certificate says
+    (:data:`VERDICTS`; empty where there is no record), drawn as the bar's fill."""
 
     loops: tuple[str, ...]
     designs: tuple[str, ...]
     panels: tuple[SummaryPanel, ...]
     title: str
+    verdicts: np.ndarray | None = None
+
+
+#: The certificate verdicts of :class:`SummaryData`, by code: certified against every spec of the
+#: loop, in the designer's scope only, not certified.
+VERDICTS = {
+    "all": "certified, every spec",
+    "scope": "certified in its designer's scope only",
+    "no": "not certified",
+}
 
 
 # --- sweeps -----------------------------------------------------------------------------------
@@ -387,6 +413,8 @@ class LoopShapingData:
     nominal_loop: BoundsData
     validation: ValidationData
     steps: StepsData
+    bode: BodeData
+    nyquist: NyquistData
 
 
 @dataclass(frozen=True)
@@ -395,14 +423,19 @@ class MixedSensitivityData:
 
     sigma: SigmaData
     steps: StepsData
+    bode: BodeData
+    nyquist: NyquistData
 
 
 @dataclass(frozen=True)
 class BenchData:
-    """The figures of a benchmark: each loop's method steps (by loop name) and the summary."""
+    """The figures of a benchmark: each loop's method steps (by loop name) and the summary;
+    each loop's Bode and Nyquist of every design (by loop name)."""
 
     steps: Mapping[str, MethodStepsData]
     summary: SummaryData
+    bode: Mapping[str, BodeData]
+    nyquist: Mapping[str, NyquistData]
 
 
 @dataclass(frozen=True)

@@ -1,18 +1,20 @@
 """Figures of a mixed-sensitivity (H∞) design: the weighted closed loops against the inverse
 weights (:func:`sigma`) and the unit-step responses at the corners
 (:func:`tuner.report.figures.qft.step_responses`, the seed paper's Fig. 8);
-:func:`mixed_sensitivity` writes both into a folder, as :data:`FIGURES`."""
+:func:`mixed_sensitivity` writes both, and Bode and Nyquist over the family
+(:mod:`tuner.report.figures.loops`), into a folder, as :data:`FIGURES`."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from tuner.report.figures import loops
 from tuner.report.figures.base import db, figure, save
 from tuner.report.figures.data import MixedSensitivityData, SigmaData
 from tuner.report.figures.qft import step_responses
 
 #: File names written by :func:`mixed_sensitivity`, in order.
-FIGURES = ("sigma.png", "steps.png")
+FIGURES = ("sigma.png", "steps.png", "bode.png", "nyquist.png")
 
 
 def mixed_sensitivity(data: MixedSensitivityData, folder: str | Path) -> list[Path]:
@@ -24,7 +26,12 @@ def mixed_sensitivity(data: MixedSensitivityData, folder: str | Path) -> list[Pa
         The written files, named and ordered as :data:`FIGURES`.
     """
     paths = [Path(folder) / name for name in FIGURES]
-    return [sigma(data.sigma, paths[0]), step_responses(data.steps, paths[1])]
+    return [
+        sigma(data.sigma, paths[0]),
+        step_responses(data.steps, paths[1]),
+        loops.bode(data.bode, paths[2]),
+        loops.nyquist(data.nyquist, paths[3]),
+    ]
 
 
 def sigma(data: SigmaData, path: str | Path) -> Path:

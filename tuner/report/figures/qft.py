@@ -5,7 +5,10 @@
   nominal loop over them (Fig. 7);
 - :func:`validation`: closed-loop magnitudes of sampled plants against every spec (Figs. 10-11);
 - :func:`step_responses`: unit-step responses of the corner plants (Figs. 8-9);
-- :func:`loop_shaping`: all of them into a folder, as :data:`FIGURES`.
+- :func:`loop_shaping`: all of them, and Bode and Nyquist over the family
+  (:mod:`tuner.report.figures.loops`), into a folder, as :data:`FIGURES`.
+
+A legend names the frequencies it is handed (a bounded selection); the others keep their colour.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tuner.report.figures import loops
 from tuner.report.figures.base import colours, db, figure, save
 from tuner.report.figures.data import (
     BoundCurve,
@@ -31,7 +35,10 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
 #: File names written by :func:`loop_shaping`, in order.
-FIGURES = ("templates.png", "bounds.png", "nominal_loop.png", "validation.png", "steps.png")
+FIGURES = (
+    "templates.png", "bounds.png", "nominal_loop.png", "validation.png", "steps.png",
+    "bode.png", "nyquist.png",
+)  # fmt: skip
 #: Depth (dB) of the magnitude axes of :func:`validation` below their highest curve.
 DB_RANGE = 100.0
 #: Line styles of the tracking models' steps (``T_U``, ``T_L``), in order.
@@ -53,6 +60,8 @@ def loop_shaping(data: LoopShapingData, folder: str | Path) -> list[Path]:
         nichols_bounds(data.nominal_loop, paths[2]),
         validation(data.validation, paths[3]),
         step_responses(data.steps, paths[4]),
+        loops.bode(data.bode, paths[5]),
+        loops.nyquist(data.nyquist, paths[6]),
     ]
 
 
@@ -70,9 +79,8 @@ def nichols_templates(data: TemplatesData, path: str | Path) -> Path:
     fig, (ax,) = figure(1)
     count = data.frequencies.size
     for k, (w, colour) in enumerate(zip(data.frequencies, colours(count), strict=True)):
-        ax.scatter(
-            data.phase[:, k], data.magnitude[:, k], s=7, color=colour, label=f"{w:.3g} rad/s"
-        )
+        label = f"{w:.3g} rad/s" if float(w) in data.named else None
+        ax.scatter(data.phase[:, k], data.magnitude[:, k], s=7, color=colour, label=label)
     ax.plot(
         data.phase[0],
         data.magnitude[0],
@@ -87,8 +95,15 @@ def nichols_templates(data: TemplatesData, path: str | Path) -> Path:
     ax.set_ylabel("Magnitude (dB)")
     ax.set_title(data.title)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", loc="best", ncol=2 if count > 6 else 1)
+    _unnamed(ax, count - len(data.named))
+    fig.legend(fontsize="small", loc="outside right upper")
     return save(fig, path)
+
+
+def _unnamed(ax: Axes, count: int) -> None:
+    """A legend line saying how many frequencies are drawn but not named."""
+    if count > 0:
+        ax.plot([], [], linestyle="none", label=f"+ {count} more frequencies\n(colours between)")
 
 
 def nichols_bounds(data: BoundsData, path: str | Path) -> Path:
@@ -110,9 +125,11 @@ def nichols_bounds(data: BoundsData, path: str | Path) -> Path:
     finite = []
     for bound in data.bounds:
         for shift in shifts:
-            label = f"{bound.frequency:.3g} rad/s" if shift == shifts[0] else None
+            named = shift == shifts[0] and bound.frequency in data.named
+            label = f"{bound.frequency:.3g} rad/s" if named else None
             _draw_bound(ax, bound, shift, by_w[bound.frequency], label)
         finite.extend(v[np.isfinite(v)] for v in (bound.lower, bound.upper))
+    _unnamed(ax, len(data.bounds) - len(data.named))
     if data.nominal is not None:
         finite.append(_draw_nominal(ax, data.nominal, by_w))
     ax.plot(
@@ -122,11 +139,11 @@ def nichols_bounds(data: BoundsData, path: str | Path) -> Path:
         markersize=10,
         label="critical point",
     )
-    _style_nichols(ax, np.concatenate(finite) if finite else np.zeros(0), shifts)
+    _style_nichols(ax, np.concatenate(finite) if finite else np.zeros(0), shifts, data.window)
     ax.plot([], [], color="grey", label="upper edge (stay above)")
     ax.plot([], [], color="grey", linestyle="--", label="lower edge (stay below)")
     ax.set_title(data.title)
-    ax.legend(fontsize="small", loc="best", ncol=2)
+    fig.legend(fontsize="small", loc="outside right upper")
     return save(fig, path)
 
 
@@ -150,27 +167,42 @@ def _draw_bound(ax: Axes, bound: BoundCurve, shift: float, colour: Any, label: s
 
 
 def _draw_nominal(ax: Axes, nominal: NominalLoop, by_w: dict[float, Any]) -> np.ndarray:
-    """The nominal loop with the design frequencies marked; returns the marked magnitudes."""
+    """The nominal loop with the design frequencies marked, the labelled ones written beside
+    their mark (rad/s); returns the marked magnitudes."""
     ax.plot(nominal.phase, nominal.magnitude, color="black", linewidth=1.5, label="nominal loop L0")
     for mark in nominal.marks:
         colour = by_w[mark.frequency]
         ax.plot(mark.phase, mark.magnitude, marker="o", markersize=7, color=colour,
                 markeredgecolor="black")  # fmt: skip
-        ax.annotate(f"{mark.frequency:.3g}", (mark.phase, mark.magnitude),
-                    textcoords="offset points", xytext=(5, 4), fontsize=7)  # fmt: skip
+        if mark.labelled:
+            ax.annotate(f"{mark.frequency:.3g}", (mark.phase, mark.magnitude),
+                        textcoords="offset points", xytext=(6, 4), fontsize=7,
+                        bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
+                              "alpha": 0.7})  # fmt: skip
+    ax.plot([], [], linestyle="none", marker="o", color="white", markeredgecolor="black",
+            label="design frequencies (rad/s)")  # fmt: skip
     return np.array([mark.magnitude for mark in nominal.marks])
 
 
-def _style_nichols(ax: Axes, values: np.ndarray, shifts: list[float]) -> None:
-    """Axes, limits (every finite bound edge and marked point, padded) and the phase ticks."""
-    if values.size:
-        low, high = float(values.min()), float(values.max())
-        pad = max(5.0, 0.1 * (high - low))
-        ax.set_ylim(low - pad, high + pad)
-    ax.set_xlim(-360.0 + min(shifts), max(shifts))
-    # 45-degree ticks on the [-360, 0] chart, coarser when the bounds repeat.
-    step = {1: 45.0, 2: 90.0}.get(len(shifts), 180.0)
-    ax.set_xticks(np.arange(-360.0 + min(shifts), max(shifts) + 1.0, step))
+def _style_nichols(
+    ax: Axes, values: np.ndarray, shifts: list[float],
+    window: tuple[tuple[float, float], tuple[float, float]] | None,
+) -> None:  # fmt: skip
+    """Axes, limits (the ``window``, else every finite bound edge and marked point, padded, over
+    the bounds' copies) and the phase ticks."""
+    if window is not None:
+        (left, right), (bottom, top) = window
+        ax.set_ylim(bottom, top)
+    else:
+        left, right = -360.0 + min(shifts), max(shifts)
+        if values.size:
+            low, high = float(values.min()), float(values.max())
+            pad = max(5.0, 0.1 * (high - low))
+            ax.set_ylim(low - pad, high + pad)
+    ax.set_xlim(left, right)
+    # 45-degree ticks over one turn, coarser over more.
+    step = 45.0 if right - left <= 360.0 else 90.0 if right - left <= 720.0 else 180.0
+    ax.set_xticks(np.arange(step * np.ceil(left / step), right + 1.0, step))
     ax.tick_params(axis="x", labelsize=8)
     ax.set_xlabel("Open-loop phase (deg)")
     ax.set_ylabel("Open-loop magnitude (dB)")
