@@ -140,8 +140,7 @@ def _bode(designs: int = 1) -> BodeData:
     weight = Limit(np.full_like(FREQUENCIES, 2.0), "1/|W_T| (H∞ weight)", ":", frames=False)
     panels = (
         BodePanel("|L|", (gain,) * designs, guides=(0.0,)),
-        BodePanel("phase of L", (turn,) * designs, phase=True, window=(-360.0, 0.0),
-                  guides=(-180.0,)),  # fmt: skip
+        BodePanel("phase of L", (turn,) * designs, phase=True, window=(-360, 0), guides=(-180,)),
         BodePanel("|T|", (gain,) * designs, (bound, weight)),
     )
     return BodeData(FREQUENCIES, panels, "Bode")

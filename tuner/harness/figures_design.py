@@ -22,7 +22,6 @@ import numpy as np
 
 from tuner import scoring, settings
 from tuner.designs import Design
-from tuner.lti import poly
 from tuner.harness.figures_loops import (
     bode_data,
     nyquist_data,
@@ -31,6 +30,7 @@ from tuner.harness.figures_loops import (
     spaced_labels,
     unwrapped_phase,
 )
+from tuner.lti import poly
 from tuner.lti.grid import crossover_grid, crossover_range, log_grid
 from tuner.lti.response import LoopResponse, freqresp
 from tuner.lti.tf import Rational

@@ -179,10 +179,10 @@ def bode_data(loop: Loop, designs: Mapping[str, Design], samples: Any = None) ->
         sensitivities.append(_envelope(label, np.abs(response.S)))
         complementaries.append(_envelope(label, np.abs(response.T)))
     window = phase_window(phases[0].nominal, db(gains[0].nominal))
+    critical = critical_phases(window)
     panels = (
         BodePanel("|L|", tuple(gains), guides=(0.0,)),
-        BodePanel("phase of L", tuple(phases), phase=True, window=window,
-                  guides=critical_phases(window)),  # fmt: skip
+        BodePanel("phase of L", tuple(phases), phase=True, window=window, guides=critical),
         BodePanel("|S| = |1/(1+L)|", tuple(sensitivities), _limits(loop, "sensitivity", "WS", w)),
         BodePanel("|T| = |L/(1+L)|", tuple(complementaries), _limits(loop, "stability", "WT", w)),
     )

@@ -10,6 +10,7 @@ import numpy as np
 
 from tuner.report.figures.data import Limit
 
+
 @dataclass(frozen=True)
 class Envelope:
     """One design's curve over the plant family: ``(W,)`` the nominal plant's and the least and
