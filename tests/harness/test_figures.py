@@ -154,9 +154,11 @@ def test_the_bounds_repeat_across_the_loops_phases():
 def test_the_nominal_loop_starts_within_one_turn_and_marks_the_design_frequencies():
     w = np.logspace(-1, 2, 300)
     delayed = 10.0 / (1j * w) ** 2 * np.exp(-1j * w * 0.2)  # phase falls far below -360
-    curve = figures_design.nominal_loop(delayed, w, [0.05, 1.0, 10.0])
+    curve = figures_design.nominal_loop(delayed, w, [0.05, 1.0, 10.0], delay=0.2)
     assert -360.0 < curve.phase[0] <= 0.0 and curve.phase[-1] < -720.0
     assert np.all(np.diff(curve.phase) < 0)  # unwrapped: no jump of 360
+    # -180 deg of the double integrator and the dead time's -w * 0.2 rad, exactly.
+    np.testing.assert_allclose(curve.phase, -180.0 - np.degrees(0.2 * w), atol=1e-9)
     assert [m.frequency for m in curve.marks] == [1.0, 10.0]  # 0.05 lies below w
     one = curve.marks[0]
     assert one.magnitude == pytest.approx(20.0, abs=0.01)  # |10/(j)^2| = 10
@@ -283,6 +285,24 @@ def test_summary_data_reads_one_value_per_record_and_leaves_gaps():
 def test_bench_data_of_the_loops_with_designs(manipulator, design):
     data = figures.bench_data(manipulator, {"joint1": {"qft": design}, "joint2": {}}, [])
     assert list(data.steps) == ["joint1"] and data.summary.loops == ()
+    assert list(data.bode) == list(data.nyquist) == ["joint1"]
+    assert [e.label for e in data.bode["joint1"].panels[0].envelopes] == ["qft"]
+
+
+def test_summary_data_says_each_designs_verdict():
+    def scored(label, certified, every):
+        return {**_record("joint1", label, 0.5), "certified": certified,
+                "all_specs": {"certified": every}}  # fmt: skip
+
+    records = [
+        scored("qft", True, True),
+        scored("hinf", True, False),
+        scored("given", False, False),
+        _record("joint2", "qft", 0.5),
+    ]
+    data = figures.summary_data(records)
+    assert data.verdicts.tolist() == [["all", "no"], ["scope", ""], ["no", ""]]
+    assert [figures.verdict(r) for r in records] == ["all", "scope", "no", "no"]
 
 
 # --- a sweep ------------------------------------------------------------------------------------
@@ -348,7 +368,8 @@ def test_robot_data_moves_from_the_start():
 @pytest.mark.slow
 def test_write_design_figures_of_a_loop_shaping_record(tmp_path, joint1, design):
     written = figures.write_design_figures(joint1, design, tmp_path / "figures", frequencies=W)
-    names = ["templates.png", "bounds.png", "nominal_loop.png", "validation.png", "steps.png"]
+    names = ["templates.png", "bounds.png", "nominal_loop.png", "validation.png", "steps.png",
+             "bode.png", "nyquist.png"]  # fmt: skip
     assert [p.name for p in written] == names
     assert sorted(p.name for p in (tmp_path / "figures").iterdir()) == sorted(names)
     data = figures.design_data(joint1, design, W)
@@ -360,7 +381,7 @@ def test_write_design_figures_of_a_loop_shaping_record(tmp_path, joint1, design)
 def test_write_design_figures_of_a_hinf_robust_record(tmp_path, joint1, hinf):
     record = dataclasses.replace(hinf, method="hinf-robust")
     written = figures.write_design_figures(joint1, record, tmp_path)
-    assert [p.name for p in written] == ["sigma.png", "steps.png"]
+    assert [p.name for p in written] == ["sigma.png", "steps.png", "bode.png", "nyquist.png"]
 
 
 @pytest.mark.slow
@@ -368,7 +389,8 @@ def test_write_bench_sweep_and_robot_figures(tmp_path, manipulator, design, hinf
     designs = {"joint1": {"qft": design, "hinf": hinf}}
     records = [_record("joint1", "qft", 0.5), _record("joint1", "hinf", 0.7)]
     written = figures.write_bench_figures(manipulator, designs, records, tmp_path / "bench")
-    assert [p.name for p in written] == ["steps_joint1.png", "summary.png"]
+    names = ["steps_joint1.png", "bode_joint1.png", "nyquist_joint1.png", "summary.png"]
+    assert [p.name for p in written] == names
     rows = figures.write_sweep_figures(
         ROWS, ["iae", "effort"], ["minimize", "minimize"], {1, 4}, tmp_path / "sweep"
     )

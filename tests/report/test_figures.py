@@ -257,6 +257,7 @@ def test_a_loop_shaping_set_writes_its_seven_files(tmp_path):
     _only(tmp_path / "figures", *qft.FIGURES)
 
 
+@pytest.mark.slow
 def test_a_mixed_sensitivity_set_writes_sigma_and_steps(tmp_path):
     data = MixedSensitivityData(_sigma(), _steps(), _bode(), _nyquist())
     written = hinf.mixed_sensitivity(data, tmp_path)
@@ -265,6 +266,7 @@ def test_a_mixed_sensitivity_set_writes_sigma_and_steps(tmp_path):
     _only(tmp_path, *hinf.FIGURES)
 
 
+@pytest.mark.slow
 def test_a_benchmark_writes_steps_per_loop_and_the_summary(tmp_path):
     steps = {"joint1": _method_steps(), "joint2": _method_steps()}
     data = BenchData(steps, _summary(), {"joint1": _bode(2)}, {"joint1": _nyquist(2)})

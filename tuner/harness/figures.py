@@ -161,8 +161,9 @@ def summary_data(records: Sequence[Mapping[str, Any]]) -> SummaryData:
     verdicts = np.full((len(labels), len(loops)), "", dtype=object)
     for (loop, label), r in by_key.items():
         verdicts[labels.index(label), loops.index(loop)] = verdict(r)
-    title = "Benchmark summary (lower is better; fill: the certificate's verdict)"
-    return SummaryData(loops, labels, tuple(panels), title, verdicts)
+    return SummaryData(
+        loops, labels, tuple(panels), "Benchmark summary (lower is better)", verdicts
+    )
 
 
 def verdict(record: Mapping[str, Any]) -> str:

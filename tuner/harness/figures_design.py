@@ -117,13 +117,13 @@ def templates_data(found: Templates) -> TemplatesData:
     phase = found.phase_deg()
     turns = np.ceil(phase[0] / 360.0)
     phase = phase - 360.0 * turns[None, :]
-    note = ", phases moved by whole turns into [-360, 0]" if np.any(turns != turns[0]) else ""
+    note = "\nphases moved by whole turns into (-360, 0]" if np.any(turns != turns[0]) else ""
     w = np.asarray(found.w, dtype=float)
     return TemplatesData(
         w,
         phase,
         found.magnitude_db(),
-        f"Plant templates ({len(found.samples)} parameter points{note})",
+        f"Plant templates ({len(found.samples)} parameter points){note}",
         select_frequencies(w),
     )
 

@@ -265,8 +265,8 @@ def _encirclements(plant: Rational, design: Design) -> str:
     scale = max(1.0, float(np.max(np.abs(poles), initial=0.0)))
     unstable = int(np.count_nonzero(poles.real > settings.PLOT_RHP_TOLERANCE * scale))
     if unstable == 0:
-        return "nominal L has no open-loop pole in the right half-plane: -1 must not be encircled"
+        return "no open-loop pole in the RHP:\nL must not encircle -1"
     return (
-        f"nominal L has {unstable} open-loop pole(s) in the right half-plane: stability needs "
-        f"{unstable} counter-clockwise encirclement(s) of -1 (over all w)"
+        f"{unstable} open-loop pole(s) in the RHP:\nL (w from -inf to inf) must encircle -1\n"
+        f"{unstable} time(s) counter-clockwise"
     )

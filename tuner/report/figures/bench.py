@@ -7,7 +7,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -15,6 +15,9 @@ from tuner.report.figures import loops
 from tuner.report.figures.base import colours, figure, save
 from tuner.report.figures.data import VERDICTS, BenchData, MethodStepsData, SummaryData
 from tuner.report.figures.qft import MODEL_STYLES
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: The summary's file name in :func:`benchmark`.
 SUMMARY = "summary.png"
@@ -88,12 +91,11 @@ def summary(data: SummaryData, path: str | Path) -> Path:
     width = 0.8 / max(len(labels), 1)
     verdicts = data.verdicts
     for ax, panel in zip(axes, data.panels, strict=True):
-        for j, (label, colour) in enumerate(zip(labels, colours(len(labels)), strict=True)):
+        for j, colour in enumerate(colours(len(labels))):
             x = np.arange(len(loops)) + (j - (len(labels) - 1) / 2) * width
             for k in range(len(loops)):
                 verdict = verdicts[j, k] if verdicts is not None else "all"
-                ax.bar(x[k], panel.values[j, k], width=width, **_verdict_style(verdict, colour),
-                       label=label if k == 0 else None)  # fmt: skip
+                ax.bar(x[k], panel.values[j, k], width=width, **_verdict_style(verdict, colour))
         finite = panel.values[np.isfinite(panel.values)]
         # A log axis where the values span a decade or more (else it only blurs the ticks).
         if finite.size and finite.max() >= 10 * finite.min():
@@ -101,16 +103,32 @@ def summary(data: SummaryData, path: str | Path) -> Path:
         ax.set_xticks(np.arange(len(loops)), loops)
         ax.set_title(panel.title, fontsize="medium")
         ax.grid(True, axis="y", alpha=0.3)
-    if verdicts is not None:
-        for code in VERDICT_STYLES:
-            axes[0].bar([], [], **_verdict_style(code, "grey"), label=VERDICTS[code])
-    fig.legend(fontsize="small", loc="outside right upper")
+    _summary_legend(fig, labels, verdicts is not None)
     fig.suptitle(data.title)
     return save(fig, path)
+
+
+def _summary_legend(fig: Figure, labels: tuple[str, ...], verdicts: bool) -> None:
+    """One colour per design, then (with ``verdicts``) the fill of each verdict, right of the
+    panels."""
+    from matplotlib.patches import Patch
+
+    pairs = zip(labels, colours(len(labels)), strict=True)
+    handles = [Patch(facecolor=colour, label=label) for label, colour in pairs]
+    if verdicts:
+        handles += [Patch(**_verdict_style(code, "grey"), label=VERDICTS[code])
+                    for code in VERDICT_STYLES]  # fmt: skip
+    fig.legend(handles=handles, fontsize="small", loc="outside right center")
 
 
 def _verdict_style(verdict: str, colour: Any) -> dict[str, Any]:
     """The bar style of a verdict (:data:`VERDICT_STYLES`; an unknown one, as certified)."""
     filled, hatch = VERDICT_STYLES.get(verdict, VERDICT_STYLES["all"])
     edge = "white" if filled and hatch else colour
-    return {"color": colour, "fill": filled, "hatch": hatch, "edgecolor": edge, "linewidth": 1.2}
+    return {
+        "facecolor": colour,
+        "fill": filled,
+        "hatch": hatch,
+        "edgecolor": edge,
+        "linewidth": 1.2,
+    }

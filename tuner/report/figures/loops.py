@@ -42,8 +42,8 @@ def bode(data: BodeData, path: str | Path) -> Path:
     """
     count = len(data.panels)
     fig, axes = figure(count, height=2.3 * count + 0.8)
-    for ax, panel in zip(axes, data.panels, strict=True):
-        _bode_panel(ax, panel, data.frequencies)
+    for k, (ax, panel) in enumerate(zip(axes, data.panels, strict=True)):
+        _bode_panel(ax, panel, data.frequencies, named=k == 0)
     for ax in axes[1:]:
         ax.sharex(axes[0])
     axes[-1].set_xlabel("Frequency (rad/s)")
@@ -51,15 +51,17 @@ def bode(data: BodeData, path: str | Path) -> Path:
     return save(fig, path)
 
 
-def _bode_panel(ax: Axes, panel: BodePanel, w: np.ndarray) -> None:
-    """One panel of :func:`bode`."""
+def _bode_panel(ax: Axes, panel: BodePanel, w: np.ndarray, *, named: bool) -> None:
+    """One panel of :func:`bode`; its legend names the designs where ``named`` (the first
+    panel), and the limits."""
     convert = (lambda v: v) if panel.phase else db
     drawn = []
     shades = _design_colours(len(panel.envelopes))
     for envelope, colour in zip(panel.envelopes, shades, strict=True):
         low, high, nominal = (convert(v) for v in (envelope.low, envelope.high, envelope.nominal))
         ax.fill_between(w, low, high, color=colour, alpha=0.18, linewidth=0)
-        ax.semilogx(w, nominal, color=colour, linewidth=1.3, label=f"{envelope.label}, nominal")
+        label = f"{envelope.label}, nominal" if named else None
+        ax.semilogx(w, nominal, color=colour, linewidth=1.3, label=label)
         drawn.extend([low, high])
     for limit, colour in zip(panel.limits, LIMIT_COLOURS * len(panel.limits), strict=False):
         ax.semilogx(w, db(limit.magnitude), color=colour, linestyle=limit.linestyle,
@@ -75,7 +77,8 @@ def _bode_panel(ax: Axes, panel: BodePanel, w: np.ndarray) -> None:
         _fit(ax, drawn)
     ax.set_ylabel(f"{panel.quantity} ({'deg' if panel.phase else 'dB'})", fontsize="small")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="x-small", loc="best")
+    if named or panel.limits:
+        ax.legend(fontsize="x-small", loc="best")
 
 
 def _fit(ax: Axes, arrays: list[np.ndarray]) -> None:
@@ -121,6 +124,9 @@ def nyquist(data: NyquistData, path: str | Path) -> Path:
     ax.set_xlabel("Re L(jw)")
     ax.set_ylabel("Im L(jw)")
     ax.grid(True, alpha=0.3)
-    ax.set_title(f"{data.title}\n{data.note}" if data.note else data.title, fontsize="medium")
+    ax.set_title(data.title, fontsize="medium")
+    if data.note:
+        ax.text(0.02, 0.98, data.note, transform=ax.transAxes, va="top", fontsize="small",
+                wrap=True, bbox={"boxstyle": "round", "fc": "white", "alpha": 0.85})  # fmt: skip
     fig.legend(fontsize="small", loc="outside right upper")
     return save(fig, path)
