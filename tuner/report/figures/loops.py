@@ -44,8 +44,6 @@ def bode(data: BodeData, path: str | Path) -> Path:
     fig, axes = figure(count, height=2.3 * count + 0.8)
     for k, (ax, panel) in enumerate(zip(axes, data.panels, strict=True)):
         _bode_panel(ax, panel, data.frequencies, named=k == 0)
-    for ax in axes[1:]:
-        ax.sharex(axes[0])
     axes[-1].set_xlabel("Frequency (rad/s)")
     fig.suptitle(data.title)
     return save(fig, path)
@@ -76,7 +74,7 @@ def _bode_panel(ax: Axes, panel: BodePanel, w: np.ndarray, *, named: bool) -> No
     else:
         _fit(ax, drawn)
     ax.set_ylabel(f"{panel.quantity} ({'deg' if panel.phase else 'dB'})", fontsize="small")
-    ax.grid(True, which="both", alpha=0.3)
+    ax.grid(True, which="major", alpha=0.3)
     if named or panel.limits:
         ax.legend(fontsize="x-small", loc="best")
 
