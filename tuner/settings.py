@@ -116,9 +116,10 @@ PLOT_STEP_POINTS = 401
 #: many, log-spaced from decades below to decades above the nominal loop's crossover.
 PLOT_DESIGN_POINTS = 8
 PLOT_DESIGN_DECADES = (2.0, 1.0)
-#: Most frequencies named in a figure's legend and labelled on a Nichols chart (a selection
-#: log-spread over the design frequencies; the others keep their colour, unnamed).
-PLOT_LEGEND_FREQUENCIES = 8
+#: Most entries of one kind a figure's legend names: design frequencies (a selection log-spread
+#: over them; the others keep their colour, unnamed), frequency labels on a Nichols chart, corner
+#: plants of a step-response chart.
+PLOT_LEGEND_MAX = 8
 #: Least distance between two frequency labels on a Nichols chart, as a fraction of the axes
 #: (closer ones are left unlabelled, so labels never overlap).
 PLOT_LABEL_SPACING = 0.07

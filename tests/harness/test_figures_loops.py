@@ -89,7 +89,7 @@ def test_labels_never_lie_closer_than_the_spacing(count, seed):
     x, y = rng.uniform(-360.0, 0.0, count), rng.uniform(-50.0, 50.0, count)
     first = rng.random(count) < 0.3
     chosen = figures_loops.spaced_labels(x, y, ((-360.0, 0.0), (-50.0, 50.0)), first)
-    assert np.count_nonzero(chosen) <= settings.PLOT_LEGEND_FREQUENCIES
+    assert np.count_nonzero(chosen) <= settings.PLOT_LEGEND_MAX
     u, v = x[chosen] / 360.0, y[chosen] / 100.0
     distance = np.hypot(u[:, None] - u[None, :], v[:, None] - v[None, :])
     assert np.all(distance[~np.eye(u.size, dtype=bool)] >= settings.PLOT_LABEL_SPACING)
@@ -162,18 +162,18 @@ def test_a_hundred_design_frequencies_keep_the_nichols_charts_readable(tmp_path,
     value = figures_design.nominal_response(loop, design, grid)
     curve = figures_design.nominal_loop(value, grid, sorted(by_w), delay)
     chart = figures_design.bounds_data(by_w, curve)
-    assert len(chart.named) <= settings.PLOT_LEGEND_FREQUENCIES
+    assert len(chart.named) <= settings.PLOT_LEGEND_MAX
     (low, high), (bottom, top) = chart.window
     assert low <= -180.0 <= high and high - low <= settings.PLOT_PHASE_SPAN_MAX
     assert all(low <= m.phase <= high for m in chart.nominal.marks)
     labelled = [m for m in chart.nominal.marks if m.labelled]
-    assert 1 <= len(labelled) <= settings.PLOT_LEGEND_FREQUENCIES
+    assert 1 <= len(labelled) <= settings.PLOT_LEGEND_MAX
     # The bounds repeat over the whole window, and the chart keeps the bounds' magnitudes.
     assert min(chart.shifts) - 360.0 <= low and max(chart.shifts) >= high
     edges = np.concatenate([v[np.isfinite(v)] for b in chart.bounds for v in (b.lower, b.upper)])
     assert bottom <= edges.min() and top >= edges.max()
     shown = figures_design.templates_data(found)
-    assert len(shown.named) <= settings.PLOT_LEGEND_FREQUENCIES
+    assert len(shown.named) <= settings.PLOT_LEGEND_MAX
     assert np.all((shown.phase[0] > -360.0) & (shown.phase[0] <= 0.0))
     qft.nichols_bounds(chart, tmp_path / "loop.png")
     qft.nichols_templates(shown, tmp_path / "templates.png")
@@ -273,6 +273,20 @@ def test_the_designs_stabilise_their_families():
         loop = _loop(name)
         steps = figures_design.steps_data(loop, _design(name))
         assert len(steps.outputs) == len(loop.plant.corners()), name  # none left out
+
+
+def test_the_step_legend_names_a_bounded_number_of_corners(tmp_path):
+    box = {name: [1.0, 2.0] for name in ("a", "b", "c", "d", "e")}  # 32 corners
+    loop = problem.from_dict(
+        {"name": "t", "loops": {"m": {"plant": "a*b*c*d*e/(s*(s + 10))", "parameters": box}}}
+    ).loop("m")
+    steps = figures_design.steps_data(loop, Design(TF((1.0,), (1.0,))))
+    assert len(steps.outputs) == 32
+    named = [o.label for o in steps.outputs if o.label]
+    assert len(named) == settings.PLOT_LEGEND_MAX and named[0].startswith("a=1")
+    unnamed = 32 - settings.PLOT_LEGEND_MAX
+    assert steps.title.endswith(f"({unnamed} corners drawn, not named)")
+    qft.step_responses(steps, tmp_path / "steps.png")
 
 
 @pytest.mark.slow

@@ -9,7 +9,7 @@ figures only draw.
 - mixed-sensitivity (:func:`mixed_sensitivity_data`): the weighted closed loops against the
   inverse weights (:func:`sigma_data`), the step responses, Bode and Nyquist.
 
-A legend names at most ``settings.PLOT_LEGEND_FREQUENCIES`` frequencies, and a Nichols chart
+A legend names at most ``settings.PLOT_LEGEND_MAX`` frequencies (or corners), and a Nichols chart
 labels as many marks at most, none overlapping.
 """
 
@@ -317,13 +317,17 @@ def _worst(
 def steps_data(loop: Loop, record: Design) -> StepsData:
     """Unit-step responses of the corner plants (the unstable ones left out, and counted in the
     title), the prefiltered reference ``F r`` and the tracking models, over the loop's
-    ``[evaluate] horizon`` (``settings.PLOT_STEP_POINTS`` exact samples)."""
+    ``[evaluate] horizon`` (``settings.PLOT_STEP_POINTS`` exact samples). The legend names the
+    first ``settings.PLOT_LEGEND_MAX`` corners drawn (an empty label: not named)."""
     corners = loop.plant.corners()
     t = step_times(loop)
     y, stable = corner_steps(loop.plant.evaluate(corners), record, t)
+    drawn = np.flatnonzero(stable)
     outputs = tuple(
         Series(y[i], ", ".join(f"{k}={v:.4g}" for k, v in corners.point(int(i)).items()) or "plant")
-        for i in np.flatnonzero(stable)
+        if n < settings.PLOT_LEGEND_MAX
+        else Series(y[i], "")
+        for n, i in enumerate(drawn)
     )
     if record.prefilter is None:
         reference = Series(np.ones_like(t), "reference r")
@@ -334,6 +338,8 @@ def steps_data(loop: Loop, record: Design) -> StepsData:
         )
     unstable = int(np.count_nonzero(~stable))
     note = f" ({unstable} unstable corner(s) not drawn)" if unstable else ""
+    if drawn.size > settings.PLOT_LEGEND_MAX:
+        note += f"\n({drawn.size - settings.PLOT_LEGEND_MAX} corners drawn, not named)"
     title = f"{loop.name}: unit-step responses at the corners, {record.method}{note}"
     return StepsData(t, outputs, reference, tracking_models(loop, t), title)
 

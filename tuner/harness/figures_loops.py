@@ -95,7 +95,7 @@ def critical_phases(window: tuple[float, float]) -> tuple[float, ...]:
 
 
 def select_frequencies(
-    frequencies: Sequence[float], count: int = settings.PLOT_LEGEND_FREQUENCIES
+    frequencies: Sequence[float], count: int = settings.PLOT_LEGEND_MAX
 ) -> tuple[float, ...]:
     """At most ``count`` of ``frequencies`` (rad/s), spread evenly on a log scale, the lowest
     and highest included: the ones a legend names."""
@@ -114,14 +114,14 @@ def spaced_labels(
 ) -> np.ndarray:  # fmt: skip
     """Which points to label so that no two labels lie closer than
     ``settings.PLOT_LABEL_SPACING`` (a fraction of the ``(x, y)`` window), at most
-    ``settings.PLOT_LEGEND_FREQUENCIES``: the points with ``first`` set are taken first, then
+    ``settings.PLOT_LEGEND_MAX``: the points with ``first`` set are taken first, then
     the others, each in order."""
     (x0, x1), (y0, y1) = window
     u = (np.asarray(x) - x0) / max(x1 - x0, 1e-12)
     v = (np.asarray(y) - y0) / max(y1 - y0, 1e-12)
     chosen = np.zeros(u.size, dtype=bool)
     for i in [*np.flatnonzero(first), *np.flatnonzero(~first)]:
-        if np.count_nonzero(chosen) >= settings.PLOT_LEGEND_FREQUENCIES:
+        if np.count_nonzero(chosen) >= settings.PLOT_LEGEND_MAX:
             break
         distance = np.hypot(u[chosen] - u[i], v[chosen] - v[i])
         if np.all(distance >= settings.PLOT_LABEL_SPACING):
