@@ -28,6 +28,9 @@ from tuner.robot.simulate import Run, Scenario
 from tuner.robot.validation import Case
 from tuner.spec import problem
 
+#: A warning while computing or drawing a figure fails the test.
+pytestmark = pytest.mark.filterwarnings("error")
+
 MANIPULATOR = Path(__file__).resolve().parents[2] / "problems" / "manipulator.toml"
 W = np.array([0.2, 1.0, 5.0, 20.0, 60.0])
 PLANT = "K/(s*(T*s + 1))"
