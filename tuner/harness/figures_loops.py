@@ -145,11 +145,13 @@ def family_grid(loop: Loop, plant: Rational, designs: Sequence[Design]) -> np.nd
 
 
 def _envelope(label: str, value: np.ndarray) -> Envelope:
-    """The nominal row and the least and greatest over the rows (NaN ignored)."""
-    with np.errstate(invalid="ignore"):
-        finite = np.where(np.isfinite(value), value, np.nan)
-    low = np.nanmin(finite, axis=0, initial=np.inf, where=~np.isnan(finite))
-    high = np.nanmax(finite, axis=0, initial=-np.inf, where=~np.isnan(finite))
+    """The nominal row and the least and greatest finite value over the rows (NaN in a column
+    without one)."""
+    finite = np.isfinite(value)
+    low = np.min(value, axis=0, initial=np.inf, where=finite)
+    high = np.max(value, axis=0, initial=-np.inf, where=finite)
+    none = ~finite.any(axis=0)
+    low[none], high[none] = np.nan, np.nan
     return Envelope(label, value[0], low, high)
 
 
