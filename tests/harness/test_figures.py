@@ -91,7 +91,7 @@ def test_a_hinf_robust_record_gets_mixed_sensitivity_data(joint1, hinf):
     assert isinstance(data, MixedSensitivityData)
     assert [p.label for p in data.sigma.panels] == ["|S|", "|K S|", "|T|"]
     assert [p.bound.label for p in data.sigma.panels] == ["1/|W_S|", "1/|W_U|", "1/|W_T|"]
-    assert data.sigma.title.endswith("certified worst γ = 0.97")
+    assert data.sigma.title.endswith("worst γ (by the certificate) = 0.97")
     assert data.sigma.plant == "nominal plant"
     # The nominal then the four corners, on the H∞ grid.
     assert data.sigma.panels[0].magnitude.shape == (5, data.sigma.frequencies.size)

@@ -429,12 +429,12 @@ def sigma_data(loop: Loop, record: Design) -> SigmaData:
 
 
 def _sigma_title(loop: Loop, record: Design) -> str:
-    """The loop, the method and its norm: the achieved γ (hinf), else the certified worst γ
-    (hinf-robust)."""
+    """The loop, the method and its norm: the achieved γ (hinf), else the worst γ the
+    certificate measured (hinf-robust)."""
     gamma, worst = record.details.get("gamma"), record.details.get("gamma_worst")
     note = ""
     if isinstance(gamma, (int, float)):
         note = f", achieved γ = {gamma:.4g}"
     elif isinstance(worst, (int, float)):
-        note = f", certified worst γ = {worst:.4g}"
+        note = f", worst γ (by the certificate) = {worst:.4g}"
     return f"{loop.name}: {record.method} closed loops against the inverse weights{note}"
