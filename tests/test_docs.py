@@ -59,6 +59,14 @@ def maximal() -> dict:
             "optimum": {"gamma": 1.0, "source": "x"},
         },
         "evaluate": {"horizon": 10.0, "samples": 5, "seed": 1, "settling_band": 0.02},
+        "time": {
+            "reference": 1.0,
+            "peak_effort": 10.0,
+            "overshoot": 20.0,
+            "settling_time": 3.0,
+            "disturbance": 1.0,
+            "steady_state_error": 0.1,
+        },
         "reference": {"REF": {"controller": "1", "prefilter": "1/(s + 1)", "description": "x"}},
     }
     return {"name": "n", "description": "d", "loops": {"LOOP": loop}}

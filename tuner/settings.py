@@ -54,6 +54,9 @@ VERIFY_REPORT_VIOLATIONS = 8
 STABILITY_RTOL = 1e-9
 #: Margin (dB) a spec may miss by and still pass: numerical noise, not engineering slack.
 SPEC_TOL_DB = 1e-6
+#: A time-domain spec's margin, 20 log10(limit/value) dB, is capped here: a value below its limit
+#: by more (an overshoot or a steady-state error of exactly 0) reads as met by this many dB.
+TIME_MARGIN_CAP_DB = 120.0
 
 # --- Time-domain scoring ---------------------------------------------------------------------
 #: Points of the uniform time grid on [0, horizon] (exact samples of the step response).

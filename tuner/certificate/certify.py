@@ -16,6 +16,7 @@ from tuner import settings
 from tuner.certificate.checks import checks_of
 from tuner.certificate.refine import envelopes, refine, unbounded, worst
 from tuner.certificate.results import Certificate, Scope, StabilityResult
+from tuner.certificate.time import time_results
 from tuner.designs import Design
 from tuner.lti import poly
 from tuner.lti.grid import crossover_grid
@@ -45,7 +46,9 @@ def verify(
     scope
         Which specs decide (:class:`Scope`): ``all`` (default), ``qft`` (the QFT magnitude and
         tracking specs) or ``hinf`` (the mixed-sensitivity norm, deciding when the loop sets
-        ``max_norm``). Closed-loop stability of every sample always decides.
+        ``max_norm``). Closed-loop stability of every sample and the loop's time-domain specs
+        (``[time]``: actuator limit, overshoot, settling, steady-state error; judged by the
+        exact step scorer on the same samples) always decide.
     random_samples, seed
         The random part of the plant sample set (on top of nominal, corners and edges).
     points
@@ -74,7 +77,7 @@ def verify(
         if check.unbounded
         else worst(check, minima[check.name], plant, design, samples)
         for check in checks
-    )
+    ) + time_results(loop, design, plant, samples)
     passed = stability.passed and all(s.passed for s in specs if s.passed is not None)
     grid_info = {"points": int(w.size), "low": float(w[0]), "high": float(w[-1])}
     sample_info = {

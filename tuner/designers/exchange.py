@@ -95,7 +95,8 @@ def violations(certificate: Certificate) -> tuple[list[float], list[dict[str, fl
         if spec.passed is not False:
             continue
         for point in spec.violations:
-            frequencies.append(point["frequency"])
+            if point["frequency"] is not None:  # a time-domain spec's has none
+                frequencies.append(point["frequency"])
             points.append(point["parameters"])
     return frequencies, points
 

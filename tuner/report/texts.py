@@ -37,6 +37,10 @@ def problem_summary(problem: Problem) -> dict[str, Any]:
             "evaluate": {"horizon": loop.evaluate.horizon, "samples": loop.evaluate.samples},
             "references": sorted(loop.references),
         }
+        if loop.time.present:  # only then, so that summaries of loops without stay as they were
+            loops[name]["time"] = {"reference": loop.time.reference, **loop.time.limits()}
+            if loop.time.steady_state_error is not None:
+                loops[name]["time"]["disturbance"] = loop.time.disturbance
     return {"problem": problem.name, "source": problem.source, "loops": loops}
 
 
@@ -57,6 +61,7 @@ def problem_text(problem: Problem) -> str:
         lines.append(f"  {name}: P(s) = {info['plant']}  ({box or 'no parameters'})")
         lines += [f"    qft  {spec}" for spec in info["qft"]]
         lines += [f"    hinf {weight} = {text}" for weight, text in info["hinf"].items()]
+        lines += [f"    time {key} = {value:g}" for key, value in info.get("time", {}).items()]
         if info["references"]:
             lines.append(f"    references: {', '.join(info['references'])}")
     return "\n".join(lines)

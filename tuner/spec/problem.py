@@ -24,6 +24,7 @@ from tuner.spec.plant import Family, Parameter, UncertainPlant, check_family
 from tuner.spec.specs import (
     MAGNITUDE_KINDS,
     PREFILTER_STRUCTURES,
+    TIME_SPECS,
     Band,
     ControllerStructure,
     EvaluateSettings,
@@ -33,6 +34,7 @@ from tuner.spec.specs import (
     PublishedValue,
     QFTDefaults,
     QFTSpecs,
+    TimeSpecs,
     TrackingSpec,
     magnitude,
 )
@@ -62,6 +64,8 @@ class Loop:
     qft: QFTSpecs = field(default_factory=QFTSpecs)
     hinf: HinfWeights = field(default_factory=HinfWeights)
     evaluate: EvaluateSettings = field(default_factory=EvaluateSettings)
+    #: Step-response requirements (``[time]``), judged by the certificate in every scope.
+    time: TimeSpecs = field(default_factory=TimeSpecs)
     references: Mapping[str, Reference] = field(default_factory=dict)
 
     def require_qft(self) -> None:
@@ -159,12 +163,14 @@ def _loop(name: str, table: Table) -> Loop:
         )
     plant = UncertainPlant(expression, parameters, _nominal(table, parameters))
     check_family(plant, source=table.source, key=table.key("plant"))
+    evaluate = _evaluate(table.table("evaluate"))
     loop = Loop(
         name=name,
         plant=plant,
         qft=_qft(table.table("qft")) if table.has("qft") else QFTSpecs(),
         hinf=_hinf(table.table("hinf")) if table.has("hinf") else HinfWeights(),
-        evaluate=_evaluate(table.table("evaluate")),
+        evaluate=evaluate,
+        time=_time(table.table("time"), evaluate) if table.has("time") else TimeSpecs(),
         references=_references(table.table("reference")),
     )
     table.finish()
@@ -349,6 +355,36 @@ def _evaluate(table: Table) -> EvaluateSettings:
         raise table.error("settling_band", "wrong value", expected="a fraction in (0, 1)", got=band)
     table.finish()
     return EvaluateSettings(horizon=horizon, samples=samples, seed=seed, settling_band=band)
+
+
+def _time(table: Table, evaluate: EvaluateSettings) -> TimeSpecs:
+    """A ``[time]`` table: step sizes and the step-response limits (each > 0)."""
+    specs = TimeSpecs(
+        reference=table.number("reference", default=1.0, positive=True),
+        peak_effort=table.number("peak_effort", positive=True),
+        overshoot=table.number("overshoot", positive=True),
+        settling_time=table.number("settling_time", positive=True),
+        disturbance=table.number("disturbance", default=1.0, positive=True),
+        steady_state_error=table.number("steady_state_error", positive=True),
+    )
+    table.finish()
+    if not specs.present:
+        raise SpecError(
+            "a [time] table needs at least one spec", source=table.source, key=table.path,
+            expected=f"one of {list(TIME_SPECS)}",
+        )  # fmt: skip
+    if table.has("disturbance") and specs.steady_state_error is None:
+        raise table.error(
+            "disturbance", "a disturbance step without `steady_state_error` judges nothing",
+            expected="steady_state_error beside it",
+        )  # fmt: skip
+    if specs.settling_time is not None and specs.settling_time >= evaluate.horizon:
+        raise table.error(
+            "settling_time", "must be shorter than the step-response horizon",
+            expected=f"a number < [evaluate] horizon = {evaluate.horizon:g} s",
+            got=specs.settling_time,
+        )  # fmt: skip
+    return specs
 
 
 def _references(table: Table) -> dict[str, Reference]:

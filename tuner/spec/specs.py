@@ -313,3 +313,51 @@ class EvaluateSettings:
     samples: int = settings.EVALUATE_RANDOM_SAMPLES
     seed: int = settings.EVALUATE_SEED
     settling_band: float = settings.SETTLING_BAND
+
+
+#: The time-domain specs of a ``[time]`` table, each an upper limit: name -> what it bounds.
+TIME_SPECS: dict[str, str] = {
+    "peak_effort": "max |u(t)| for the reference step",
+    "overshoot": "percent overshoot of y for the reference step",
+    "settling_time": "settling time (s) of y for the reference step",
+    "steady_state_error": "|e(inf)| under the input-disturbance step",
+}
+
+
+@dataclass(frozen=True)
+class TimeSpecs:
+    """Step-response requirements over the whole plant box (each optional, each a maximum).
+
+    Attributes
+    ----------
+    reference
+        Size of the reference step ``r`` the peak effort, overshoot and settling time are
+        judged for.
+    peak_effort
+        ``max_t |u(t)|`` for that step: the actuator limit, in the plant input's unit.
+    overshoot
+        Percent overshoot of y past its final value.
+    settling_time
+        Seconds until y stays inside the loop's settling band (``[evaluate] settling_band``).
+    disturbance
+        Size ``d`` of a constant step entering at the plant input (with r = 0).
+    steady_state_error
+        ``|e(inf)| = |y(inf)|`` under that step; an integrating plant needs integral action in the
+        controller for a limit near zero.
+    """
+
+    reference: float = 1.0
+    peak_effort: float | None = None
+    overshoot: float | None = None
+    settling_time: float | None = None
+    disturbance: float = 1.0
+    steady_state_error: float | None = None
+
+    @property
+    def present(self) -> bool:
+        """Whether any spec is set."""
+        return bool(self.limits())
+
+    def limits(self) -> dict[str, float]:
+        """The limit of every spec set, by name, in :data:`TIME_SPECS` order."""
+        return {k: v for k in TIME_SPECS if (v := getattr(self, k)) is not None}
