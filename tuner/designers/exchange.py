@@ -5,19 +5,29 @@ designer's templates and design frequencies, the robust H∞ designer's design p
 solves on that set, has the result judged by the independent certificate on its dense grid and
 fresh plants, and adds where the certificate found it failing: the exchange. This module holds
 what they share: the set (:class:`DesignSet`), where a certificate fails (:func:`violations`),
-and the neighbours each failing frequency brings with it (:data:`CLUSTER`).
+and the neighbours each failing frequency brings with it (:data:`CLUSTER`); and the exchange of a
+loop's time-domain specs, which have no frequency (:func:`time_exchange`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from tuner.certificate import Certificate
+from tuner.designers.base import Designer, diagnosis
+from tuner.designers.options import TimeOptions
+from tuner.designs import Design, Status
+from tuner.spec import expr as expr_mod
+from tuner.spec.expr import Expression
 from tuner.spec.plant import Samples, UncertainPlant
+from tuner.spec.problem import Loop
+from tuner.spec.specs import TimeSpecs
 
 #: Each failing frequency joins the design set with these neighbours (factors on it): a peak
 #: that is pinned at one frequency would otherwise just move to the next gap between design
@@ -104,3 +114,90 @@ def violations(certificate: Certificate) -> tuple[list[float], list[dict[str, fl
 def clustered(frequencies: Iterable[float], factors: Sequence[float] = CLUSTER) -> list[float]:
     """Each frequency and its neighbours, ``w * factor`` for every factor, in order."""
     return [w * factor for w in frequencies for factor in factors]
+
+
+# --- time-domain specs -------------------------------------------------------------------------
+
+#: ``solve(loop, factors)``: a design of ``loop`` (the loop without its time specs) for the
+#: frequency-domain proxies of the time specs, each tightened by ``factors[name]`` (1 at first).
+TimeSolve = Callable[[Loop, Mapping[str, float]], Design]
+
+
+def time_exchange(designer: Designer, loop: Loop, options: TimeOptions, solve: TimeSolve) -> Design:
+    """Meet the time-domain specs of ``loop`` by exchange on the certificate's verdict.
+
+    Each round designs the loop without its time specs (``solve``, for the designer's proxies
+    tightened by the factors), then has the certificate judge the design against the whole loop
+    (time specs included). A failing time spec's factor is multiplied by ``limit / value``
+    (``options.improper_factor`` where the value is infinite) times ``options.safety``, and the
+    next round designs again; the rounds end when the certificate passes, when no time spec
+    fails (another spec does, which no proxy fixes), when the design for the proxies is not
+    certified itself, or after ``options.rounds``. The record is the last design, judged against
+    the whole loop; ``details["time_exchange"]`` lists the rounds. A loop without time specs is
+    one plain ``solve``.
+    """
+    if not loop.time.present:
+        return solve(loop, {})
+    inner = dataclasses.replace(loop, time=TimeSpecs())
+    factors = dict.fromkeys(loop.time.limits(), 1.0)
+    rounds: list[dict[str, Any]] = []
+    seconds = 0.0
+    for _ in range(options.rounds):
+        result = solve(inner, dict(factors))
+        seconds += result.timings.get("total", 0.0)
+        certificate = designer.certify(loop, result)
+        failing = [s for s in certificate.specs if s.name in factors and s.passed is False]
+        rounds.append({
+            "factors": dict(factors), "status": str(result.status),
+            "margins_db": {name: certificate.spec(name).margin_db for name in factors},
+        })  # fmt: skip
+        if certificate.passed or not failing or result.status is not Status.CERTIFIED:
+            break
+        for spec in failing:
+            finite = math.isfinite(spec.value) and spec.value > 0
+            ratio = spec.limit / spec.value if finite else options.improper_factor
+            factors[spec.name] *= min(ratio, 1.0) * options.safety
+    return _judged(designer, result, certificate, rounds, seconds)
+
+
+def _judged(
+    designer: Designer, result: Design, certificate: Certificate, rounds: list, seconds: float
+) -> Design:
+    """``result`` with the whole loop's certificate, its status and diagnosis, the rounds."""
+    status = result.status
+    if status is not Status.FAILED:
+        status = Status.CERTIFIED if certificate.passed else Status.INFEASIBLE
+    return dataclasses.replace(
+        result, status=status, certificate=certificate.to_dict(),
+        diagnosis=() if certificate.passed else tuple(diagnosis(certificate)),
+        timings={**result.timings, "total": seconds}, details={**result.details,
+        "time_exchange": rounds},
+    )  # fmt: skip
+
+
+def hinf_proxies(loop: Loop, time: TimeSpecs, factors: Mapping[str, float]) -> Loop:
+    """``loop`` with the H∞ designers' proxies of the time specs ``time`` in its weights: a peak
+    effort weighs ``C S`` by ``W_U / f`` (``r / peak_effort / f`` where the loop has no W_U), an
+    overshoot weighs ``T`` by ``W_T / f`` (where the loop has a W_T), ``f`` the spec's factor."""
+    weights = loop.hinf
+    changes: dict[str, Expression] = {}
+    if "peak_effort" in factors:
+        base = weights.WU or expr_mod.parse(time.reference / time.peak_effort)
+        changes["WU"] = scaled(base, 1.0 / factors["peak_effort"])
+    if "overshoot" in factors and weights.WT is not None:
+        changes["WT"] = scaled(weights.WT, 1.0 / factors["overshoot"])
+    return dataclasses.replace(loop, hinf=dataclasses.replace(weights, **changes))
+
+
+def scaled(expression: Expression, factor: float) -> Expression:
+    """The fixed expression times ``factor`` (when it is not 1; written from its
+    coefficients, so any expression, even one built from a python-control system, scales)."""
+    if factor == 1.0:
+        return expression
+    tf = expression.tf()
+    return expr_mod.parse(f"{factor!r}*({_polynomial(tf.num)})/({_polynomial(tf.den)})")
+
+
+def _polynomial(coefficients: Sequence[float]) -> str:
+    top = len(coefficients) - 1
+    return " + ".join(f"({c!r})*s^{top - k}" for k, c in enumerate(coefficients))

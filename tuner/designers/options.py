@@ -278,3 +278,30 @@ def _plural(hint: Any) -> str:
     if typing.get_origin(hint) in (dict, Mapping) or hint in (dict, Mapping):
         return "tables"
     return type_text(hint)
+
+
+@dataclasses.dataclass(frozen=True)
+class TimeOptions(Options):
+    """How a designer meets a loop's time-domain specs (``[time]``) by exchange: it designs for
+    frequency-domain proxies of them (each designer names its own, ``docs/methods.md``), has the
+    certificate judge the step responses, and tightens the proxy of every failing spec by the
+    ratio it missed by, times ``safety``, until the certificate passes or ``rounds`` are run."""
+
+    rounds: int = option(4, help="designs at most (the first, and the tightened ones after it)")
+    safety: float = option(
+        0.9, help="a failing spec's proxy is tightened by limit/value times this (< 1: overshoot)"
+    )
+    improper_factor: float = option(
+        0.1, help="the tightening where the value is infinite (an improper effort) or undefined"
+    )
+    integral_gain: float = option(
+        1e-3, help="least integral gain of a PID when a steady-state-error spec needs integral "
+        "action (an integrating structure otherwise gets its integrator)",
+    )  # fmt: skip
+
+    def __post_init__(self) -> None:
+        require(self.rounds >= 1, "rounds >= 1", "rounds", self.rounds)
+        for name in ("safety", "improper_factor"):
+            value = getattr(self, name)
+            require(0 < value <= 1, f"0 < {name} <= 1", name, value)
+        require(self.integral_gain > 0, "integral_gain > 0", "integral_gain", self.integral_gain)

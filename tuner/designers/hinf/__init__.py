@@ -26,6 +26,7 @@ from typing import Any
 
 from tuner.certificate import Scope
 from tuner.designers.base import Designer, Detail, Flag
+from tuner.designers.exchange import hinf_proxies, time_exchange
 from tuner.designers.hinf.options import HinfOptions
 from tuner.designs import Design
 from tuner.errors import SpecError
@@ -72,7 +73,11 @@ class Hinf(Designer):
         """Mixed-sensitivity synthesis for ``loop``'s weights (``docs/methods.md``)."""
         from tuner.designers.hinf import designer  # the solvers: imported when designing
 
-        return designer.design(self, loop, options)
+        def solve(inner: Loop, factors: Mapping[str, float]) -> Design:
+            proxied = hinf_proxies(inner, loop.time, factors)
+            return designer.design(self, proxied, options)
+
+        return time_exchange(self, loop, options.time, solve)
 
     def options_from_flags(self, given: Mapping[str, Any]) -> dict[str, Any]:
         """``--plant K=0.9,T=0.2`` becomes parameter values."""

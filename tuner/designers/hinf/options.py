@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from tuner.designers.options import Options, option, require
+from tuner.designers.options import Options, TimeOptions, option, require
 from tuner.errors import SpecError
 
 
@@ -181,6 +181,7 @@ class HinfOptions(Options):
     synthesis: SynthesisOptions = option(SynthesisOptions(), help="both synthesis routes")
     weights: WeightOptions = option(WeightOptions(), help="weights with poles near the axis")
     pade: PadeOptions = option(PadeOptions(), help="dead times")
+    time: TimeOptions = option(TimeOptions(), help="the exchange of the loop's [time] specs")
 
     def __post_init__(self) -> None:
         if self.order is not None:

@@ -21,12 +21,14 @@ This module holds the designer's contract only (imported by the registry without
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from collections.abc import Mapping
 from typing import Any
 
 from tuner.certificate import Scope
 from tuner.designers.base import FILTER, INTEGRATOR, Designer, Detail, Flag
+from tuner.designers.exchange import hinf_proxies, time_exchange
 from tuner.designers.hinf_robust.options import HinfRobustOptions
 from tuner.designs import Design
 from tuner.errors import SpecError
@@ -77,7 +79,11 @@ class HinfRobust(Designer):
         """One controller of the structure for the whole box (``docs/methods.md``)."""
         from tuner.designers.hinf_robust import designer  # cvxpy: imported when designing
 
-        return designer.design(self, loop, options)
+        def solve(inner: Loop, factors: Mapping[str, float]) -> Design:
+            proxied = hinf_proxies(inner, loop.time, factors)
+            return designer.design(self, proxied, _for_time_specs(loop, options))
+
+        return time_exchange(self, loop, options.time, solve)
 
     def options_from_flags(self, given: Mapping[str, Any]) -> dict[str, Any]:
         """``--structure pid`` (with ``--filter``) or ``order-N`` (with ``--proper`` and
@@ -122,3 +128,12 @@ class HinfRobust(Designer):
 
 
 DESIGNER = HinfRobust()
+
+
+def _for_time_specs(loop: Loop, options: HinfRobustOptions) -> HinfRobustOptions:
+    """An order-N controller gets its integrator where a steady-state-error spec under an input
+    disturbance asks for integral action (a PID has its integral term already)."""
+    structure = options.controller
+    if loop.time.steady_state_error is not None and structure.kind == "order":
+        return options.replace(controller=dataclasses.replace(structure, integrator=True))
+    return options

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from tuner.designers.exchange import CLUSTER
-from tuner.designers.options import Options, option, unknown_structure
+from tuner.designers.options import Options, TimeOptions, option, unknown_structure
 from tuner.errors import SpecError
 from tuner.lti.tf import TF
 from tuner.spec.specs import ControllerStructure
@@ -129,6 +129,7 @@ class HinfRobustOptions(Options):
     iterations: IterationOptions = option(IterationOptions(), help="the iterations")
     exchange: ExchangeOptions = option(ExchangeOptions(), help="the exchange rounds")
     initial: InitOptions = option(InitOptions(), help="the initial controllers")
+    time: TimeOptions = option(TimeOptions(), help="the exchange of the loop's [time] specs")
 
     def __post_init__(self) -> None:
         kind = self.controller.kind

@@ -7,6 +7,11 @@ problem (no margin) from it, with exchange rounds of its own, and keeps that des
 certificate passes it. Until then candidates are judged by the lighter certificate; only the
 design returned is judged by the full one, and if it fails there, the exchange goes on.
 
+A loop's time-domain specs are met by exchange on the certificate's verdict
+(:func:`~tuner.designers.exchange.time_exchange`): a peak effort becomes the NLP's bound on
+``|C(inf) F(inf)|`` (``options.effort_bound``), tightened while the certificate finds the step's
+peak effort too high; a steady-state error under an input disturbance forces integral action.
+
 Without a prefilter structure given, a loop with a tracking spec gets the simplest that
 certifies: first order, then second order; a second-order design that does not certify is tried
 again from the first-order design (its pole taken over by the second-order prefilter).
@@ -15,13 +20,14 @@ again from the first-order design (its pole taken over by the second-order prefi
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from tuner.designers.base import Designer, Stopwatch
+from tuner.designers.exchange import time_exchange
 from tuner.designers.qft.design_set import initial_set
 from tuner.designers.qft.options import QFTOptions
 from tuner.designers.qft.search import Candidate, Search
@@ -46,6 +52,20 @@ def design(designer: Designer, loop: Loop, options: QFTOptions) -> Design:
     """
     options = resolved(loop, options)
     _check(loop, options)
+
+    def solve(inner: Loop, factors: Mapping[str, float]) -> Design:
+        bound = options.effort_bound
+        if bound is None and loop.time.peak_effort is not None:
+            bound = loop.time.peak_effort / loop.time.reference
+        if bound is not None:
+            bound *= factors.get("peak_effort", 1.0)
+        return _structures(designer, inner, options.replace(effort_bound=bound))
+
+    return time_exchange(designer, loop, options.time, solve)
+
+
+def _structures(designer: Designer, loop: Loop, options: QFTOptions) -> Design:
+    """The design with the prefilter structures tried in turn (:func:`design`'s rounds)."""
     attempts = _Attempts(designer, loop, options)
     result, first_order = None, None
     for kind in _prefilter_kinds(loop, options):
@@ -69,12 +89,31 @@ def resolved(loop: Loop, options: QFTOptions) -> QFTOptions:
     ``[qft]`` table sets where they are not given, and the defaults (``pid``, ``hf-gain``)
     where neither does. Frequencies and prefilter stay None (chosen by the designer) there."""
     defaults = loop.qft.options
-    return options.replace(
+    options = options.replace(
         controller=options.controller or defaults.controller or ControllerStructure("pid"),
         objective=options.objective or defaults.objective or Objective(),
         frequencies=options.frequencies or defaults.frequencies,
         prefilter=options.prefilter or defaults.prefilter,
     )
+    return _for_time_specs(loop, options)
+
+
+def _for_time_specs(loop: Loop, options: QFTOptions) -> QFTOptions:
+    """The structure a loop's time specs need. A peak effort: an ideal PID without a prefilter
+    has an infinite one (its derivative term gets the step), so it becomes a PID with a filter.
+    A steady-state error under an input disturbance: integral action, a PID's integral gain
+    kept above ``options.time.integral_gain``, a lead-lag's integrator."""
+    structure = options.controller
+    no_prefilter = options.prefilter == "none" or loop.qft.tracking is None
+    if loop.time.peak_effort is not None and structure.kind == "pid" and no_prefilter:
+        structure = ControllerStructure("pid-filter")
+    limits = dict(options.limits)
+    if loop.time.steady_state_error is not None:
+        if structure.kind in ("pid", "pid-filter") and "ki" not in limits:
+            limits["ki"] = (options.time.integral_gain, options.search.value_range[1])
+        if structure.kind == "lead-lag":
+            structure = dataclasses.replace(structure, integrator=True)
+    return options.replace(controller=structure, limits=limits)
 
 
 def _check(loop: Loop, options: QFTOptions) -> None:

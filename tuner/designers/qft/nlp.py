@@ -323,6 +323,12 @@ def _other_constraints(formulation: Formulation, design_set: QFTSet, n: int):
         constraints += [pivot / char[0] for pivot in pivots]
         lower += [0.0] * len(pivots)
         upper += [np.inf] * len(pivots)
+    bound = formulation.options.effort_bound
+    effort = None if bound is None else initial_effort(formulation, x)
+    if effort is not None:
+        constraints.append(ca.log(effort) - math.log(bound))
+        lower.append(-np.inf)
+        upper.append(0.0)
     terms = []
     for name, weight in formulation.options.objective.weights:
         if weight == 0:
@@ -337,6 +343,24 @@ def _other_constraints(formulation: Formulation, design_set: QFTSet, n: int):
             upper.append(0.0)
     function = ca.Function("others", [x], [ca.vertcat(*constraints), sum(terms)])
     return function, np.array(lower), np.array(upper)
+
+
+def initial_effort(formulation: Formulation, x: Any) -> Any:
+    """The effort a unit reference step gives at ``t = 0+`` on a strictly proper plant,
+    ``|C(inf) F(inf)|``, where ``C F`` is biproper (an ideal PID with a first-order prefilter:
+    ``kd alpha``); where ``C F`` is strictly proper but C is proper (a filtered PID with a
+    prefilter), ``|C(inf)|``, the level the effort reaches as fast as the prefilter lets it;
+    None where neither holds (no bound to impose: the certificate judges the peak)."""
+    controller, prefilter = formulation.controller, formulation.prefilter
+    nc = len(controller.names)
+    c_num, c_den = controller.coefficients(controller.values(x[:nc]))
+    lead = c_num[0] / c_den[0]
+    excess = len(c_num) - len(c_den)
+    if prefilter is not None:
+        f_num, f_den = prefilter.coefficients(prefilter.values(x[nc : nc + len(prefilter.names)]))
+        if excess + len(f_num) - len(f_den) == 0:
+            return lead * f_num[0] / f_den[0]
+    return lead if excess == 0 else None
 
 
 def _crossover_residual(loop: Loop, c_num: list, c_den: list, wc: Any) -> Any:

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from tuner.designers.options import Options, option, require, unknown_structure
+from tuner.designers.options import Options, TimeOptions, option, require, unknown_structure
 from tuner.spec.specs import ControllerStructure, Objective
 
 #: Controller structures the QFT designer shapes.
@@ -188,6 +188,12 @@ class QFTOptions(Options):
         help="plant points of the templates besides the nominal plant, each a table "
         "parameter -> value (missing ones nominal); default: corners and box edges",
     )
+    effort_bound: float | None = option(
+        None, help="bound on |C(inf) F(inf)| (the effort at t = 0+ of a unit reference step "
+        "where C F is biproper, else |C(inf)| of a proper C), a constraint of the NLP "
+        "(default: the loop's [time] peak_effort / reference, tightened by the time exchange)",
+    )  # fmt: skip
+    time: TimeOptions = option(TimeOptions(), help="the exchange of the loop's [time] specs")
     starts: int = option(8, help="local solves of the seeded multi-start")
     seed: int = option(11, help="seed of the starting points")
     rounds: int = option(12, help="solve-certify-exchange rounds, at most")
@@ -203,6 +209,8 @@ class QFTOptions(Options):
             raise unknown_structure(self.controller.kind, "qft", STRUCTURES)
         for name in ("starts", "rounds"):
             require(getattr(self, name) >= 1, f"{name} >= 1", name, getattr(self, name))
+        if self.effort_bound is not None:
+            require(self.effort_bound > 0, "effort_bound > 0", "effort_bound", self.effort_bound)
         for name, (low, high) in self.limits.items():
             require(0 < low < high, f"0 < low < high for {name}", "limits", (low, high))
         if self.frequencies is not None:
