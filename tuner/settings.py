@@ -71,6 +71,13 @@ SETTLING_BAND = 0.02
 STEP_EXPM_NORM = 0.5
 #: Matrix exponentials per vectorised batch in exact sampling at arbitrary times (bounds memory).
 STEP_EXPM_BATCH = 16384
+#: A design's peak effort for a unit reference step above this is flagged "implausible effort"
+#: where its loop states no [time] peak_effort (tuner.report.flags): 1e3 plant-input units per
+#: unit of output, 50x the seed paper's QFT design (19.1 for a 1 rad step on joint 1).
+EFFORT_PLAUSIBLE_PER_UNIT_STEP = 1e3
+#: Where the loop states a [time] peak_effort, an effort above this times it is flagged: above
+#: the actuator's limit, it is not delivered.
+EFFORT_LIMIT_FACTOR = 1.0
 #: Default horizon (s) when a loop does not set one.
 DEFAULT_HORIZON = 10.0
 #: Random plants scored per loop (besides the corners) when a loop does not set it.

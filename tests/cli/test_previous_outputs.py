@@ -11,6 +11,11 @@ problem, apart from timings and the changes the redesign documents (``docs/metho
   and ``--filter`` say which methods read them;
 - the summary table shows ``scope``, ``certified`` (in scope) and ``all specs``; the versus
   table ``all specs`` for both designs.
+
+Issue 16 (time-domain specs) adds, on purpose: ``flags`` (an improper controller, an implausible
+effort) in bench records and the summary table, in ``tuner design --json`` documents and
+``tuner evaluate --json``, and a ``flags:`` line in the ``design`` and ``evaluate`` printouts where
+a design has one; records' ``options`` gain the designers' ``time`` (and QFT ``effort_bound``).
 """
 
 from __future__ import annotations
@@ -95,6 +100,8 @@ def test_check_verify_evaluate_print_the_previous_texts(capsys, monkeypatch, nam
     assert text.replace(str(ROOT) + "/", "") == (GOLDEN / "outputs" / f"{name}.txt").read_text()
     _, text = run(capsys, monkeypatch, *argv, "--json")
     now = json.loads(text.replace(str(ROOT) + "/", ""))
+    if name == "evaluate":
+        assert now.pop("flags") == []  # issue 16: paper_hinf on joint 2 is proper, effort ~ 10
     if "certificate" in now:
         assert now["certificate"].pop("scope") == "all"  # a certificate states its scope now
     assert now == json.loads((GOLDEN / "outputs" / f"{name}.json").read_text())
@@ -109,7 +116,7 @@ def test_reproduce_prints_the_previous_tables(capsys, monkeypatch):
 
 def _previous_design(record: dict) -> dict:
     """A design record of now in the form of before (the documented renames undone)."""
-    old = {k: v for k, v in record.items() if k not in ("options", "timings")}
+    old = {k: v for k, v in record.items() if k not in ("options", "timings", "flags")}
     if "certificate" in old:
         old["certificate"] = {k: v for k, v in old["certificate"].items() if k != "scope"}
     if record["method"] == "hinf" and "gamma_worst" in old:
@@ -184,7 +191,7 @@ def bench(tmp_path_factory):
 
 def _previous_record(record: dict) -> dict:
     """A bench record of now in the form of before (the documented renames undone)."""
-    old = {k: v for k, v in record.items() if k not in ("scope", "all_specs")}
+    old = {k: v for k, v in record.items() if k not in ("scope", "all_specs", "flags")}
     old["certified"] = record["all_specs"]["certified"]
     old["margins_db"] = record["all_specs"]["margins_db"]
     info = dict(old["design_info"])

@@ -17,7 +17,9 @@ from tuner.cli.parser import method_flags
 from tuner.designers import DESIGNERS, designer
 from tuner.designs import Design, Status
 from tuner.errors import SpecError
+from tuner.harness.score import worst
 from tuner.report import texts
+from tuner.report.flags import design_flags, flags_line, flags_of
 from tuner.spec.problem import Loop, Problem
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -69,12 +71,14 @@ def evaluate(args: argparse.Namespace) -> int:
     """``tuner evaluate``: step-response indices of a design over the plant family."""
     problem, loop, design = _load_design_args(args)
     evaluation = api.evaluate(loop, design)
+    found = flags_of(loop, design.controller, worst(evaluation).get("peak_effort"))
     if args.json:
         record = {"problem": problem.name, "loop": loop.name, **_design_head(design),
-                  **evaluation.to_dict()}  # fmt: skip
+                  **evaluation.to_dict(), "flags": found}  # fmt: skip
         sys.stdout.write(files.dumps(record))
     else:
-        print(texts.evaluation_text(loop, design, evaluation))
+        text = texts.evaluation_text(loop, design, evaluation)
+        print("\n".join([text, *flags_line(loop, found)]))
     return EXIT_OK
 
 
@@ -89,7 +93,8 @@ def design(args: argparse.Namespace) -> int:
     for loop in loops:
         note(f"designing {loop.name} ...")
         record = api.design(loop, args.method, **options)
-        documents.append({"problem": problem.name, **record.to_dict()})
+        found = design_flags(loop, record) if record.status is not Status.FAILED else []
+        documents.append({"problem": problem.name, **record.to_dict(), "flags": found})
         if args.compare:
             comparisons += api.compare(loop, record)
         if args.plot is not None:
@@ -97,7 +102,7 @@ def design(args: argparse.Namespace) -> int:
             written = api.figures(loop, record, folder)
             note(f"wrote {len(written)} figure(s) into {folder}")
         if not args.json:
-            print("\n".join(method.lines(loop, record)))
+            print("\n".join([*method.lines(loop, record), *flags_line(loop, found)]))
     if args.out is not None:
         _write_designs(args, problem, documents, comparisons, several=len(loops) > 1)
     if args.json:

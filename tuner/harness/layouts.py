@@ -63,6 +63,7 @@ def summary(records: Sequence[Record]) -> Table:
         *(_column(QUANTITIES[name]) for name in SUMMARY),
         _column(QUANTITIES["relative_degree"]),
         _column(QUANTITIES["design_s"]),
+        _fact("flags", "flags", "Flags"),
     )
     rows = [[c.get(r) for c in columns] for r in records]
     return Table(
@@ -71,7 +72,8 @@ def summary(records: Sequence[Record]) -> Table:
         "the corners and random plants (ISE, IAE, ITAE of the tracking error r - y), loop "
         "margins over the certificate's plants (r: controller relative degree; a missing value "
         "is an infinite one where one is possible: no phase crossover, a loop still outside the "
-        "settling band at the horizon, an improper weighted function)",
+        "settling band at the horizon, an improper weighted function; flags: an improper "
+        "controller, an implausible peak effort)",
         "tab:bench-summary",
         columns,
         rows,

@@ -47,6 +47,8 @@ FIELDS: tuple[tuple[str, str], ...] = (
     ("error_signal", "the error the indices of `worst` and `corners` measure"),
     ("tracking", "the same indices of the tracking error r - y (every design alike)"),
     ("loop_margins", "gain and phase margins, |S| and |T| peaks over the certificate's plants"),
+    ("flags", "warnings: `improper` controller, `implausible effort` (above the loop's [time] "
+     "peak_effort, else settings.EFFORT_PLAUSIBLE_PER_UNIT_STEP for a unit step)"),
     ("timings", "seconds: design, score"),
     ("variant", "a batch task's grid values: overrides and options"),
     ("task", "a batch task's id"),
@@ -137,6 +139,7 @@ TEXTS: dict[str, Callable[[Record], Any]] = {
     "scope": at("scope"),
     "certified": at("certified"),
     "all_specs": at("all_specs", "certified"),
+    "flags": lambda record: ", ".join(record.get("flags") or ()),
 }
 
 

@@ -19,6 +19,7 @@ from tuner.certificate import Certificate, Scope, verify
 from tuner.designers import DESIGNERS
 from tuner.designs import Design
 from tuner.lti.margins import margins
+from tuner.report.flags import flags_of
 from tuner.scoring import Evaluation, evaluate
 from tuner.spec.problem import Loop
 
@@ -61,6 +62,7 @@ def score(
         "tracking": {"worst": worst(tracking), **tracking.to_dict()},
         "loop_margins": loop_margins(loop, design),
     }
+    body["flags"] = flags_of(loop, design.controller, body["worst"].get("peak_effort"))
     return body
 
 
