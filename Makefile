@@ -1,6 +1,7 @@
 # Two commands do all the set-up on a fresh machine (Python 3.11+ and pip):
 #   make demo   - create .venv/, install tuner, reproduce the seed paper, tune its three joints
-#                 (QFT, with its figures) and benchmark every method beside the paper's designs;
+#                 (QFT, with its figures) and benchmark every method beside the paper's designs,
+#                 on the paper's problem as printed and with the PUMA 560's actuator limits;
 #                 writes results/
 #   make test   - create .venv/, install tuner with test tools, lint and run every test (the
 #                 solver-heavy ones again under two other OpenBLAS kernels)
@@ -27,6 +28,8 @@ demo: $(STAMP)
 	$(BIN)/tuner design problems/manipulator.toml --loop all --controller pid \
 		--prefilter first-order --compare --plot results/qft/figures --out results/qft
 	$(BIN)/tuner bench problems/manipulator.toml --out results/manipulator
+	$(BIN)/tuner check problems/manipulator-limited.toml
+	$(BIN)/tuner bench problems/manipulator-limited.toml --out results/manipulator-limited
 
 # The solver-heavy tests and the committed results' reproduction, again under two other OpenBLAS
 # kernels (numpy's and scipy's bundled OpenBLAS honour OPENBLAS_CORETYPE; both change the last

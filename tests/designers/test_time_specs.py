@@ -44,7 +44,8 @@ def test_the_exchange_tightens_a_failing_spec_until_the_certificate_passes():
     assert record.status is Status.CERTIFIED
     assert [present for present, _ in seen] == [False, False]  # designed without time specs
     assert seen[1][1]["peak_effort"] == pytest.approx(2.0 / 4.0 * 0.9)
-    assert record.certificate["passed"] and record.timings["total"] == 1.0
+    assert record.certificate["passed"]
+    assert record.timings["total"] >= record.timings["time_certificate"] > 0
     assert len(record.details["time_exchange"]) == 2
 
 

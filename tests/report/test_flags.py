@@ -90,3 +90,10 @@ def test_the_papers_design_is_flagged_improper_but_not_implausible(capsys):
         capsys.readouterr().out.splitlines()[-1]
         == "  flags: improper (C has more zeros than poles)"
     )
+
+
+def test_an_effort_on_its_limit_within_the_certificates_tolerance_is_not_flagged():
+    loop = integrator(peak_effort=10.0)
+    on_limit = 10.0 * 10 ** (0.5 * settings.SPEC_TOL_DB / 20)
+    assert flags_of(loop, TF((1.0,), (1.0,)), on_limit) == []
+    assert flags_of(loop, TF((1.0,), (1.0,)), 10.0 * 1.001) == ["implausible effort"]

@@ -102,7 +102,8 @@ def design(args: argparse.Namespace) -> int:
             written = api.figures(loop, record, folder)
             note(f"wrote {len(written)} figure(s) into {folder}")
         if not args.json:
-            print("\n".join([*method.lines(loop, record), *flags_line(loop, found)]))
+            extra = [*texts.time_lines(record.certificate), *flags_line(loop, found)]
+            print("\n".join([*method.lines(loop, record), *extra]))
     if args.out is not None:
         _write_designs(args, problem, documents, comparisons, several=len(loops) > 1)
     if args.json:

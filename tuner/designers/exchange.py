@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from tuner.certificate import Certificate
-from tuner.designers.base import Designer, diagnosis
+from tuner.designers.base import Designer, Stopwatch, diagnosis
 from tuner.designers.options import TimeOptions
 from tuner.designs import Design, Status
 from tuner.spec import expr as expr_mod
@@ -141,11 +141,12 @@ def time_exchange(designer: Designer, loop: Loop, options: TimeOptions, solve: T
     inner = dataclasses.replace(loop, time=TimeSpecs())
     factors = dict.fromkeys(loop.time.limits(), 1.0)
     rounds: list[dict[str, Any]] = []
-    seconds = 0.0
+    watch = Stopwatch()
     for _ in range(options.rounds):
-        result = solve(inner, dict(factors))
-        seconds += result.timings.get("total", 0.0)
-        certificate = designer.certify(loop, result)
+        with watch.stage("design"):
+            result = solve(inner, dict(factors))
+        with watch.stage("time_certificate"):
+            certificate = designer.certify(loop, result)
         failing = [s for s in certificate.specs if s.name in factors and s.passed is False]
         rounds.append({
             "factors": dict(factors), "status": str(result.status),
@@ -157,20 +158,19 @@ def time_exchange(designer: Designer, loop: Loop, options: TimeOptions, solve: T
             finite = math.isfinite(spec.value) and spec.value > 0
             ratio = spec.limit / spec.value if finite else options.improper_factor
             factors[spec.name] *= min(ratio, 1.0) * options.safety
-    return _judged(designer, result, certificate, rounds, seconds)
+    return _judged(result, certificate, rounds, watch)
 
 
-def _judged(
-    designer: Designer, result: Design, certificate: Certificate, rounds: list, seconds: float
-) -> Design:
-    """``result`` with the whole loop's certificate, its status and diagnosis, the rounds."""
+def _judged(result: Design, certificate: Certificate, rounds: list, watch: Stopwatch) -> Design:
+    """``result`` with the whole loop's certificate, its status and diagnosis, the rounds, and
+    the timings of its own run with the whole exchange's certificates and total."""
     status = result.status
     if status is not Status.FAILED:
         status = Status.CERTIFIED if certificate.passed else Status.INFEASIBLE
     return dataclasses.replace(
         result, status=status, certificate=certificate.to_dict(),
         diagnosis=() if certificate.passed else tuple(diagnosis(certificate)),
-        timings={**result.timings, "total": seconds}, details={**result.details,
+        timings={**result.timings, **watch.totals()}, details={**result.details,
         "time_exchange": rounds},
     )  # fmt: skip
 

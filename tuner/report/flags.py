@@ -4,7 +4,8 @@ no actuator delivers.
 A design may be certified and still be undeployable: an ideal PID (improper) passes a reference
 step's derivative to the actuator, and a least-gain QFT design without a prefilter to slow the
 step can ask for 2e4 units where the paper's design asks for 19. The flags say so in tables and
-printouts. An effort is *implausible* above ``settings.EFFORT_LIMIT_FACTOR`` times the loop's own
+printouts. An effort is *implausible* above (by more than the certificate's tolerance,
+``settings.SPEC_TOL_DB``) ``settings.EFFORT_LIMIT_FACTOR`` times the loop's own
 ``[time] peak_effort`` (scaled to a unit step) where it states one, else above
 ``settings.EFFORT_PLAUSIBLE_PER_UNIT_STEP`` for a unit reference step.
 """
@@ -45,7 +46,9 @@ def flags_of(loop: Loop, controller: TF, peak_effort: float | None) -> list[str]
     if len(controller.num) > len(controller.den):
         found.append("improper")
     measured = peak_effort is not None and not math.isnan(peak_effort)
-    if measured and peak_effort > effort_threshold(loop):
+    # Within the certificate's tolerance of the threshold is at it (a design on its limit).
+    tolerance = 10.0 ** (settings.SPEC_TOL_DB / 20.0)
+    if measured and peak_effort > effort_threshold(loop) * tolerance:
         found.append("implausible effort")
     return found
 

@@ -13,10 +13,10 @@ from typing import Any
 
 from tuner.certificate import Certificate
 from tuner.designs import Design
-from tuner.report.text import text_table, verdict
+from tuner.report.text import cell, text_table, verdict
 from tuner.scoring import Evaluation
 from tuner.spec.problem import Loop, Problem
-from tuner.spec.specs import Band
+from tuner.spec.specs import TIME_SPECS, Band
 
 
 def problem_summary(problem: Problem) -> dict[str, Any]:
@@ -210,3 +210,16 @@ def validation_text(validation: Any, rows: Sequence[Mapping[str, Any]]) -> str:
         f"{len(validation.cases)} case(s), {verdict_text}; integration {min(seconds):.2f}-"
         f"{max(seconds):.2f} s per case\n{text_table(table)}"
     )
+
+
+def time_lines(certificate: Mapping[str, Any] | None) -> list[str]:
+    """The printout's line of a design's time-domain specs (none when its loop has none):
+    each value, its limit and the verdict, from a certificate's JSON form."""
+    found = [s for s in (certificate or {}).get("specs", []) if s["name"] in TIME_SPECS]
+    if not found:
+        return []
+    items = [
+        f"{s['name']} {cell(s['value'])} (limit {cell(s['limit'])}, {verdict(s['passed'])})"
+        for s in found
+    ]
+    return [f"  time specs: {'; '.join(items)}"]
