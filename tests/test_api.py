@@ -19,6 +19,7 @@ import tuner
 from tuner import api, files, settings
 from tuner.cli import EXIT_BAD_INPUT, main
 from tuner.errors import SpecError
+from tuner.harness.score import design_flags
 from tuner.spec.specs import ControllerStructure
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -164,9 +165,13 @@ def test_the_cli_is_the_api(capsys, tmp_path):
     argv = ["design", str(MANIPULATOR), "--loop", "joint2", "--method", "qft", "--starts", "1"]
     assert main([*argv, "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
-    record = api.design(api.load(MANIPULATOR).loop("joint2"), "qft", starts=1).to_dict()
+    joint2 = api.load(MANIPULATOR).loop("joint2")
+    designed = api.design(joint2, "qft", starts=1)
+    record = designed.to_dict()
     for document in (printed, record):
         document.pop("timings")
+    # The printout adds the design's flags (tuner.harness.score.design_flags): an ideal PD.
+    assert printed.pop("flags") == design_flags(joint2, designed) == ["improper"]
     assert printed == {"problem": "manipulator", **json.loads(files.dumps(record))}
     # ... and `tuner table` prints what api.table makes of the records api.write_results wrote.
     problem = api.load(MANIPULATOR)

@@ -17,9 +17,9 @@ from tuner import settings
 from tuner.cli import main
 from tuner.designs import Design
 from tuner.harness import layouts
-from tuner.harness.score import score
+from tuner.harness.score import design_flags, score
 from tuner.lti.tf import TF
-from tuner.report.flags import FLAGS, design_flags, effort_threshold, flags_of
+from tuner.report.flags import FLAGS, effort_threshold, flags_of
 from tuner.spec.problem import from_dict, load
 from tuner.spec.specs import TimeSpecs
 

@@ -17,9 +17,9 @@ from tuner.cli.parser import method_flags
 from tuner.designers import DESIGNERS, designer
 from tuner.designs import Design, Status
 from tuner.errors import SpecError
-from tuner.harness.score import worst
+from tuner.harness.score import design_flags, worst
 from tuner.report import texts
-from tuner.report.flags import design_flags, flags_line, flags_of
+from tuner.report.flags import flags_line, flags_of
 from tuner.spec.problem import Loop, Problem
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130

@@ -21,6 +21,7 @@ from tuner.designs import Design
 from tuner.lti.margins import margins
 from tuner.report.flags import flags_of
 from tuner.scoring import Evaluation, evaluate
+from tuner.scoring import score as score_samples
 from tuner.spec.problem import Loop
 
 #: Step indices summarised per design (worst over the corners and the random plants).
@@ -165,3 +166,12 @@ def loop_margins(loop: Loop, design: Design) -> dict[str, dict[str, Any]]:
 def compare(loop: Loop, designs: Mapping[str, Design]) -> list[dict[str, Any]]:
     """:func:`score` of each named design of ``loop``, with its loop and label first."""
     return [{"loop": loop.name, "design": name, **score(loop, d)} for name, d in designs.items()]
+
+
+def design_flags(loop: Loop, design: Design) -> list[str]:
+    """The flags of a design, its peak effort measured at the corners of the box and the
+    nominal plant (the exact step scorer, unit step)."""
+    corners = score_samples(loop, design, loop.plant.corners().concat(loop.plant.nominal_sample()))
+    efforts = corners.indices.peak_effort[corners.stable]
+    peak = float(np.max(efforts)) if efforts.size else math.nan
+    return flags_of(loop, design.controller, peak)

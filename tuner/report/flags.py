@@ -14,12 +14,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from tuner import settings
-from tuner.designs import Design
 from tuner.lti.tf import TF
-from tuner.scoring import score
 from tuner.spec.problem import Loop
 
 #: The flags, by name, and what each means (the docs' list).
@@ -51,15 +47,6 @@ def flags_of(loop: Loop, controller: TF, peak_effort: float | None) -> list[str]
     if measured and peak_effort > effort_threshold(loop) * tolerance:
         found.append("implausible effort")
     return found
-
-
-def design_flags(loop: Loop, design: Design) -> list[str]:
-    """The flags of a design, its peak effort measured at the corners of the box and the
-    nominal plant (the exact step scorer, unit step)."""
-    corners = score(loop, design, loop.plant.corners().concat(loop.plant.nominal_sample()))
-    efforts = corners.indices.peak_effort[corners.stable]
-    peak = float(np.max(efforts)) if efforts.size else math.nan
-    return flags_of(loop, design.controller, peak)
 
 
 def flags_line(loop: Loop, found: list[str]) -> list[str]:
