@@ -19,6 +19,7 @@ from tuner.designers import DESIGNERS
 from tuner.designers.exchange import time_exchange
 from tuner.designers.options import TimeOptions
 from tuner.designs import Design, Status
+from tuner.harness.score import design_flags
 from tuner.lti.tf import TF
 from tuner.spec.problem import from_dict, load
 from tuner.spec.specs import TimeSpecs
@@ -105,3 +106,14 @@ def test_hinf_designers_meet_a_peak_effort_limit_by_exchange(joint1, method):
     assert verify(limited, record, scope="hinf").spec("peak_effort").value <= 3.0 * (1 + 1e-6)
     rounds = record.details["time_exchange"]
     assert rounds[0]["margins_db"]["peak_effort"] < 0 < rounds[-1]["margins_db"]["peak_effort"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("joint", ["joint1", "joint2", "joint3"])
+def test_qft_designs_of_the_limited_manipulator_are_deployable(joint):
+    loop = load(MANIPULATOR.with_name("manipulator-limited.toml")).loop(joint)
+    record = DESIGNERS["qft"].run(loop)
+    assert record.status is Status.CERTIFIED
+    effort = verify(loop, record).spec("peak_effort")
+    assert effort.passed and effort.value <= loop.time.peak_effort * (1 + 1e-6)
+    assert "implausible effort" not in design_flags(loop, record)

@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import tomllib
+from pathlib import Path
 
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from tuner.errors import SpecError
+from tuner.robot.actuators import Motor
 from tuner.spec import problem
-from tuner.spec.specs import TIME_SPECS
+from tuner.spec.specs import TIME_SPECS, TimeSpecs
 
 
 def loop_with(time: object, evaluate: dict | None = None) -> dict:
@@ -95,3 +99,19 @@ def test_any_value_parses_or_is_an_error_at_its_key(name, value):
         return
     got = getattr(specs, name)
     assert value is None or (got == value and got > 0)
+
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_the_limited_manipulator_is_the_paper_problem_with_the_pumas_peak_torques():
+    printed = problem.load(ROOT / "problems" / "manipulator.toml")
+    limited = problem.load(ROOT / "problems" / "manipulator-limited.toml")
+    robot = tomllib.loads((ROOT / "problems" / "robots" / "puma560.toml").read_text())
+    assert list(limited.loops) == list(printed.loops)
+    for number, (name, loop) in enumerate(limited.loops.items()):
+        assert dataclasses.replace(loop, time=TimeSpecs()) == printed.loop(name)
+        motor = Motor(**{**robot["joints"][number]["motor"], "Tc": (0.0, 0.0)})
+        peak_torque = motor.gain * motor.u_max  # G Km u_max / Ra: stall torque at the rail
+        assert loop.time.reference == 1.0
+        assert 0.9999 * peak_torque <= loop.time.peak_effort <= peak_torque

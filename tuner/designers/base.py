@@ -71,6 +71,14 @@ class Detail:
     meaning: str
 
 
+#: The detail every designer records for a loop with ``[time]`` specs
+#: (:func:`tuner.designers.exchange.time_exchange`).
+TIME_EXCHANGE = Detail(
+    "time_exchange", "per round of the [time] specs' exchange: the proxies' factors, the "
+    "status, each time spec's margin (dB)",
+)  # fmt: skip
+
+
 class Designer(abc.ABC):
     """A design method (see the module docstring). Subclasses set the class attributes and
     implement :meth:`design`."""

@@ -25,7 +25,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from tuner.certificate import Scope
-from tuner.designers.base import Designer, Detail, Flag
+from tuner.designers.base import TIME_EXCHANGE, Designer, Detail, Flag
 from tuner.designers.exchange import hinf_proxies, time_exchange
 from tuner.designers.hinf.options import HinfOptions
 from tuner.designs import Design
@@ -67,6 +67,7 @@ class Hinf(Designer):
         Detail("synthesis", "both routes' results and every attempt"),
         Detail("pade_orders", "per Padé order tried: the norms on the approximant and the delay"),
         Detail("qft_certificate", "the loop's QFT specs judged, reported only"),
+        TIME_EXCHANGE,
     )  # fmt: skip
 
     def design(self, loop: Loop, options: HinfOptions) -> Design:

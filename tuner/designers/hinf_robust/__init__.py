@@ -27,7 +27,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from tuner.certificate import Scope
-from tuner.designers.base import FILTER, INTEGRATOR, Designer, Detail, Flag
+from tuner.designers.base import FILTER, INTEGRATOR, TIME_EXCHANGE, Designer, Detail, Flag
 from tuner.designers.exchange import hinf_proxies, time_exchange
 from tuner.designers.hinf_robust.options import HinfRobustOptions
 from tuner.designs import Design
@@ -73,6 +73,7 @@ class HinfRobust(Designer):
         Detail("rounds", "per exchange round: design set, γ, verdict, why it stopped"),
         Detail("stop", "why the iterations ended"),
         Detail("design_set", "the final design set's size"),
+        TIME_EXCHANGE,
     )
 
     def design(self, loop: Loop, options: HinfRobustOptions) -> Design:

@@ -31,7 +31,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from tuner.certificate import Scope
-from tuner.designers.base import FILTER, INTEGRATOR, Designer, Detail, Flag
+from tuner.designers.base import FILTER, INTEGRATOR, TIME_EXCHANGE, Designer, Detail, Flag
 from tuner.designers.qft.options import QFTOptions
 from tuner.designs import Design
 from tuner.errors import SpecError
@@ -75,6 +75,7 @@ class QFT(Designer):
         Detail("iterations", "solve-certify rounds run"),
         Detail("history", "per round: margin, design set size, objective, verdicts"),
         Detail("attempts", "per prefilter structure tried: its status and seconds"),
+        TIME_EXCHANGE,
     )
 
     def design(self, loop: Loop, options: QFTOptions) -> Design:
