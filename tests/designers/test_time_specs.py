@@ -41,7 +41,7 @@ def test_the_exchange_tightens_a_failing_spec_until_the_certificate_passes():
         k = 4.0 * factors["peak_effort"]
         return Design(TF((k,), (1.0,)), status=Status.CERTIFIED, timings={"total": 0.5})
 
-    record = time_exchange(DESIGNERS["qft"], loop, TimeOptions(safety=0.9), solve)
+    record = time_exchange(DESIGNERS["qft"], loop, TimeOptions(safety=0.9), solve, {"peak_effort"})
     assert record.status is Status.CERTIFIED
     assert [present for present, _ in seen] == [False, False]  # designed without time specs
     assert seen[1][1]["peak_effort"] == pytest.approx(2.0 / 4.0 * 0.9)
@@ -53,12 +53,25 @@ def test_the_exchange_tightens_a_failing_spec_until_the_certificate_passes():
 def test_the_exchange_stops_after_its_rounds_and_says_so():
     loop = first_order(peak_effort=2.0)
 
-    def solve(inner, factors):  # a designer that ignores its proxies
-        return Design(TF((4.0,), (1.0,)), status=Status.CERTIFIED, timings={"total": 0.1})
+    def solve(inner, factors):  # a designer whose proxy bites too little: k = 4 sqrt(factor)
+        k = 4.0 * math.sqrt(factors["peak_effort"])
+        return Design(TF((k,), (1.0,)), status=Status.CERTIFIED, timings={"total": 0.1})
 
-    record = time_exchange(DESIGNERS["qft"], loop, TimeOptions(rounds=3), solve)
+    record = time_exchange(DESIGNERS["qft"], loop, TimeOptions(rounds=3), solve, {"peak_effort"})
     assert record.status is Status.INFEASIBLE and len(record.details["time_exchange"]) == 3
     assert record.diagnosis[0]["spec"] == "peak_effort"
+    margins = [r["margins_db"]["peak_effort"] for r in record.details["time_exchange"]]
+    assert margins == sorted(margins) and margins[-1] < 0
+
+
+def test_a_proxy_that_does_not_bind_ends_the_exchange():
+    loop = first_order(peak_effort=2.0)
+
+    def solve(inner, factors):  # a designer that ignores its proxy
+        return Design(TF((4.0,), (1.0,)), status=Status.CERTIFIED, timings={"total": 0.1})
+
+    record = time_exchange(DESIGNERS["qft"], loop, TimeOptions(rounds=4), solve, {"peak_effort"})
+    assert record.status is Status.INFEASIBLE and len(record.details["time_exchange"]) == 2
     assert record.diagnosis[0]["margin_db"] == pytest.approx(20 * math.log10(0.5))
 
 
@@ -66,9 +79,22 @@ def test_a_loop_without_time_specs_is_one_plain_design():
     loop = dataclasses.replace(first_order(overshoot=5.0), time=TimeSpecs())
     record = time_exchange(
         DESIGNERS["qft"], loop, TimeOptions(),
-        lambda inner, factors: Design(TF((1.0,), (1.0,)), status=Status.CERTIFIED),
+        lambda inner, factors: Design(TF((1.0,), (1.0,)), status=Status.CERTIFIED), (),
     )  # fmt: skip
     assert "time_exchange" not in record.details
+
+
+def test_a_failing_spec_without_a_proxy_ends_the_exchange():
+    loop = first_order(settling_time=0.1)  # k = 4 on K/s settles in ln(50)/4 ~ 0.98 s
+    calls = []
+
+    def solve(inner, factors):
+        calls.append(factors)
+        return Design(TF((4.0,), (1.0,)), status=Status.CERTIFIED, timings={"total": 0.1})
+
+    record = time_exchange(DESIGNERS["qft"], loop, TimeOptions(), solve, {"peak_effort"})
+    assert len(calls) == 1 and record.status is Status.INFEASIBLE
+    assert record.diagnosis[0]["spec"] == "settling_time"
 
 
 @pytest.fixture(scope="module")

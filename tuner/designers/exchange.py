@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -123,18 +123,22 @@ def clustered(frequencies: Iterable[float], factors: Sequence[float] = CLUSTER) 
 TimeSolve = Callable[[Loop, Mapping[str, float]], Design]
 
 
-def time_exchange(designer: Designer, loop: Loop, options: TimeOptions, solve: TimeSolve) -> Design:
+def time_exchange(
+    designer: Designer, loop: Loop, options: TimeOptions, solve: TimeSolve,
+    proxies: Collection[str],
+) -> Design:  # fmt: skip
     """Meet the time-domain specs of ``loop`` by exchange on the certificate's verdict.
 
     Each round designs the loop without its time specs (``solve``, for the designer's proxies
-    tightened by the factors), then has the certificate judge the design against the whole loop
-    (time specs included). A failing time spec's factor is multiplied by ``limit / value``
-    (``options.improper_factor`` where the value is infinite) times ``options.safety``, and the
-    next round designs again; the rounds end when the certificate passes, when no time spec
-    fails (another spec does, which no proxy fixes), when the design for the proxies is not
-    certified itself, or after ``options.rounds``. The record is the last design, judged against
-    the whole loop; ``details["time_exchange"]`` lists the rounds. A loop without time specs is
-    one plain ``solve``.
+    of the specs named in ``proxies``, tightened by the factors), then has the certificate judge
+    the design against the whole loop (time specs included). A failing proxied spec's factor is
+    multiplied by ``limit / value`` (``options.improper_factor`` where the value is infinite)
+    times ``options.safety``, and the next round designs again; the rounds end when the
+    certificate passes, when no proxied time spec fails (another spec does, which no proxy
+    fixes), when a round's design repeats the one before (the proxy does not bind), when the
+    design for the proxies is not certified itself, or after ``options.rounds``. The record is
+    the last design, judged against the whole loop; ``details["time_exchange"]`` lists the
+    rounds. A loop without time specs is one plain ``solve``.
     """
     if not loop.time.present:
         return solve(loop, {})
@@ -142,17 +146,20 @@ def time_exchange(designer: Designer, loop: Loop, options: TimeOptions, solve: T
     factors = dict.fromkeys(loop.time.limits(), 1.0)
     rounds: list[dict[str, Any]] = []
     watch = Stopwatch()
+    previous = None
     for _ in range(options.rounds):
         with watch.stage("design"):
             result = solve(inner, dict(factors))
         with watch.stage("time_certificate"):
             certificate = designer.certify(loop, result)
-        failing = [s for s in certificate.specs if s.name in factors and s.passed is False]
+        failing = [s for s in certificate.specs if s.name in proxies and s.passed is False]
+        repeated = (result.controller, result.prefilter) == previous
+        previous = (result.controller, result.prefilter)
         rounds.append({
             "factors": dict(factors), "status": str(result.status),
             "margins_db": {name: certificate.spec(name).margin_db for name in factors},
         })  # fmt: skip
-        if certificate.passed or not failing or result.status is not Status.CERTIFIED:
+        if certificate.passed or not failing or repeated or result.status is not Status.CERTIFIED:
             break
         for spec in failing:
             finite = math.isfinite(spec.value) and spec.value > 0
@@ -176,17 +183,16 @@ def _judged(result: Design, certificate: Certificate, rounds: list, watch: Stopw
 
 
 def hinf_proxies(loop: Loop, time: TimeSpecs, factors: Mapping[str, float]) -> Loop:
-    """``loop`` with the H∞ designers' proxies of the time specs ``time`` in its weights: a peak
-    effort weighs ``C S`` by ``W_U / f`` (``r / peak_effort / f`` where the loop has no W_U), an
-    overshoot weighs ``T`` by ``W_T / f`` (where the loop has a W_T), ``f`` the spec's factor."""
+    """``loop`` with the H∞ designers' proxy of a peak effort spec in ``time``: ``C S`` weighed
+    by ``W_U / f`` (``r / peak_effort / f`` where the loop has no W_U), ``f`` the spec's factor.
+    (Scaling W_T by the same rule as a proxy of overshoot was tried on the seed problem's joint
+    1 and raised the overshoot round after round: overshoot is judged only.)"""
+    if "peak_effort" not in factors:
+        return loop
     weights = loop.hinf
-    changes: dict[str, Expression] = {}
-    if "peak_effort" in factors:
-        base = weights.WU or expr_mod.parse(time.reference / time.peak_effort)
-        changes["WU"] = scaled(base, 1.0 / factors["peak_effort"])
-    if "overshoot" in factors and weights.WT is not None:
-        changes["WT"] = scaled(weights.WT, 1.0 / factors["overshoot"])
-    return dataclasses.replace(loop, hinf=dataclasses.replace(weights, **changes))
+    base = weights.WU or expr_mod.parse(time.reference / time.peak_effort)
+    wu = scaled(base, 1.0 / factors["peak_effort"])
+    return dataclasses.replace(loop, hinf=dataclasses.replace(weights, WU=wu))
 
 
 def scaled(expression: Expression, factor: float) -> Expression:

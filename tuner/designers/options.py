@@ -289,7 +289,7 @@ class TimeOptions(Options):
 
     rounds: int = option(4, help="designs at most (the first, and the tightened ones after it)")
     safety: float = option(
-        0.9, help="a failing spec's proxy is tightened by limit/value times this (< 1: overshoot)"
+        0.9, help="a failing spec's proxy is tightened by limit/value times this (< 1: a margin)"
     )
     improper_factor: float = option(
         0.1, help="the tightening where the value is infinite (an improper effort) or undefined"

@@ -78,7 +78,7 @@ class Hinf(Designer):
             proxied = hinf_proxies(inner, loop.time, factors)
             return designer.design(self, proxied, options)
 
-        return time_exchange(self, loop, options.time, solve)
+        return time_exchange(self, loop, options.time, solve, {"peak_effort"})
 
     def options_from_flags(self, given: Mapping[str, Any]) -> dict[str, Any]:
         """``--plant K=0.9,T=0.2`` becomes parameter values."""

@@ -84,7 +84,7 @@ class HinfRobust(Designer):
             proxied = hinf_proxies(inner, loop.time, factors)
             return designer.design(self, proxied, _for_time_specs(loop, options))
 
-        return time_exchange(self, loop, options.time, solve)
+        return time_exchange(self, loop, options.time, solve, {"peak_effort"})
 
     def options_from_flags(self, given: Mapping[str, Any]) -> dict[str, Any]:
         """``--structure pid`` (with ``--filter``) or ``order-N`` (with ``--proper`` and

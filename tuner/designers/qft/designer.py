@@ -61,7 +61,10 @@ def design(designer: Designer, loop: Loop, options: QFTOptions) -> Design:
             bound *= factors.get("peak_effort", 1.0)
         return _structures(designer, inner, options.replace(effort_bound=bound))
 
-    return time_exchange(designer, loop, options.time, solve)
+    # Tightening |T| <= M to 1 + (M - 1) f was tried as a proxy of overshoot on the seed
+    # problem's joint 1 and did not move the design (|T| peaks below M already; the overshoot
+    # of F T lies inside the tracking band): overshoot and settling time are judged only.
+    return time_exchange(designer, loop, options.time, solve, {"peak_effort"})
 
 
 def _structures(designer: Designer, loop: Loop, options: QFTOptions) -> Design:
