@@ -117,7 +117,8 @@ def test_the_seed_design_is_the_one_before_the_redesign(joint_designs):
 def test_record_holds_the_documented_details(joint_designs):
     record = joint_designs["joint3"]
     documented = {d.name for d in DESIGNER.details}
-    optional = {"reduction", "pade_orders"}  # only with a reduction, a dead time
+    # only with a reduction, a dead time, [time] specs
+    optional = {"reduction", "pade_orders", "time_exchange"}
     assert documented - optional <= set(record.details) <= documented
     data = json.loads(json.dumps(record.to_dict()))
     assert data["method"] == "hinf" and data["route"] in ("lmi", "riccati")

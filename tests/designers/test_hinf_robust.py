@@ -240,7 +240,8 @@ def test_starting_near_the_optimum_neither_loses_nor_beats_it():
 def test_returned_design_is_stable_on_every_sample_and_reports_the_certified_gamma(joint3):
     loop, record = joint3
     assert record.status is Status.CERTIFIED and record.method == "hinf-robust"
-    assert list(record.details) == [d.name for d in ROBUST.details]
+    # Every documented detail but the time exchange's (the loop has no [time] specs).
+    assert list(record.details) == [d.name for d in ROBUST.details if d.name != "time_exchange"]
     assert record.options == HinfRobustOptions().to_dict()
     assert record.details["structure"] == "pid-filter"
     # Stability by the roots of every dense sample's characteristic polynomial.

@@ -255,7 +255,8 @@ def test_record_holds_the_resolved_options_and_the_documented_details():
         loop, QFTOptions.from_dict(record.options)
     )
     documented = {detail.name for detail in QFT.details}
-    assert set(record.details) == documented - {"attempts"}  # one structure tried
+    # One structure tried, no [time] specs.
+    assert set(record.details) == documented - {"attempts", "time_exchange"}
     assert record.details["structure"] == "gain"
     assert record.details["prefilter_structure"] == "first-order"
     assert record.details["objective"] == "hf-gain"

@@ -23,7 +23,7 @@ import numpy as np
 
 from tuner import settings
 from tuner.certificate import Certificate, mixed_sensitivity_norms
-from tuner.designers.base import Designer, Stopwatch
+from tuner.designers.base import TIME_EXCHANGE, Designer, Stopwatch
 from tuner.designers.exchange import DesignSet, clustered
 from tuner.designers.hinf_robust import initial
 from tuner.designers.hinf_robust.formulation import Formulation
@@ -248,6 +248,7 @@ def _record(
             "plants": len(form.dset.samples), "frequencies": int(form.dset.frequencies.size)
         },
     }  # fmt: skip
-    documented = {d.name: values[d.name] for d in designer.details}
+    # Every documented detail but the time exchange's, which time_exchange adds around this.
+    documented = {d.name: values[d.name] for d in designer.details if d is not TIME_EXCHANGE}
     return designer.record(loop, controller, form.options, certificate=found.certificate,
                            details=documented, watch=watch)  # fmt: skip
