@@ -97,3 +97,12 @@ def test_an_effort_on_its_limit_within_the_certificates_tolerance_is_not_flagged
     on_limit = 10.0 * 10 ** (0.5 * settings.SPEC_TOL_DB / 20)
     assert flags_of(loop, TF((1.0,), (1.0,)), on_limit) == []
     assert flags_of(loop, TF((1.0,), (1.0,)), 10.0 * 1.001) == ["implausible effort"]
+
+
+@pytest.mark.slow
+def test_tuner_design_prints_the_time_specs_and_the_flags(capsys, tmp_path):
+    limited = str(MANIPULATOR.with_name("manipulator-limited.toml"))
+    assert main(["design", limited, "--loop", "joint3", "--out", str(tmp_path / "d.json")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[-2].startswith("  time specs: peak_effort ") and "(limit 267.1, ok)" in lines[-2]
+    assert lines[-1] == "  flags: improper (C has more zeros than poles)"  # kd s, kd ~ 0
