@@ -12,10 +12,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from tuner import settings
 from tuner.certificate import Certificate, Scope, verify
+from tuner.certificate.time import margins_db
 from tuner.designs import Design
 from tuner.lti.tf import TF
 from tuner.spec.problem import from_dict
@@ -104,3 +108,20 @@ def test_time_results_survive_the_json_form():
     again = Certificate.from_dict(certificate.to_dict())
     assert again.spec("peak_effort") == certificate.spec("peak_effort")
     assert again.spec("overshoot").margin_db == settings.TIME_MARGIN_CAP_DB
+
+
+@given(
+    st.lists(st.floats(min_value=0.0, max_value=1e12), min_size=1, max_size=20),
+    st.floats(min_value=1e-6, max_value=1e6),
+)
+def test_a_time_margin_is_positive_exactly_when_the_limit_holds(values, limit):
+    margins = margins_db(np.array(values), limit)
+    for value, margin in zip(values, margins, strict=True):
+        assert margin <= settings.TIME_MARGIN_CAP_DB
+        assert (margin >= 0) == (value <= limit) or math.isclose(value, limit, rel_tol=1e-12)
+        if value > limit * 10 ** (-settings.TIME_MARGIN_CAP_DB / 20):
+            assert margin == pytest.approx(20 * math.log10(limit / value), abs=1e-9)
+
+
+def test_an_undefined_or_infinite_value_has_no_margin():
+    assert list(margins_db(np.array([math.nan, math.inf]), 1.0)) == [-math.inf, -math.inf]
