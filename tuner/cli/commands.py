@@ -19,7 +19,9 @@ from tuner.designs import Design, Status
 from tuner.errors import SpecError
 from tuner.harness import output
 from tuner.harness.finished import PARTIAL
+from tuner.harness.score import design_flags, worst
 from tuner.report import texts
+from tuner.report.flags import flags_line, flags_of
 from tuner.spec.problem import Loop, Problem
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -74,12 +76,14 @@ def evaluate(args: argparse.Namespace) -> int:
     of ``--error``, else the loop's ``[evaluate] error``)."""
     problem, loop, design = _load_design_args(args, args.error)
     evaluation = api.evaluate(loop, design)
+    found = flags_of(loop, design.controller, worst(evaluation).get("peak_effort"))
     if args.json:
         record = {"problem": problem.name, "loop": loop.name, **_design_head(design),
-                  **evaluation.to_dict()}  # fmt: skip
+                  **evaluation.to_dict(), "flags": found}  # fmt: skip
         sys.stdout.write(files.dumps(record))
     else:
-        print(texts.evaluation_text(loop, design, evaluation))
+        text = texts.evaluation_text(loop, design, evaluation)
+        print("\n".join([text, *flags_line(loop, found)]))
     return EXIT_OK
 
 
@@ -97,7 +101,8 @@ def design(args: argparse.Namespace) -> int:
     for loop in loops:
         note(f"designing {loop.name} ...")
         record = api.design(loop, args.method, **options)
-        documents.append({"problem": problem.name, **record.to_dict()})
+        found = design_flags(loop, record) if record.status is not Status.FAILED else []
+        documents.append({"problem": problem.name, **record.to_dict(), "flags": found})
         everything = None if record.status is Status.FAILED else api.verify(loop, record)
         met.append(everything is not None and everything.passed)
         if args.compare:
@@ -110,7 +115,8 @@ def design(args: argparse.Namespace) -> int:
             lines = method.lines(loop, record)
             if everything is not None:  # what the verdict judged, right below the headline
                 lines[1:1] = texts.judgement_lines(loop, record, everything)
-            print("\n".join(lines))
+            extra = [*texts.time_lines(record.certificate), *flags_line(loop, found)]
+            print("\n".join([*lines, *extra]))
     if args.out is not None:
         _write_designs(args, problem, documents, comparisons, as_file=as_file)
     if args.json:

@@ -65,6 +65,7 @@ def summary(records: Sequence[Record]) -> Table:
         *(_column(QUANTITIES[name]) for name in SUMMARY),
         _column(QUANTITIES["relative_degree"]),
         _column(QUANTITIES["design_s"]),
+        _fact("flags", "flags", "Flags"),
     )
     rows = [[c.get(r) for c in columns] for r in records]
     return Table(
@@ -76,7 +77,8 @@ def summary(records: Sequence[Record]) -> Table:
         "certificate's plants (γ > 1: the weighted specs W_S, W_U, W_T are not met); loop "
         "margins over the certificate's plants (r: controller relative degree; a missing value "
         "is an infinite one where one is possible: no phase crossover, a loop still outside the "
-        "settling band at the horizon, an improper weighted function)",
+        "settling band at the horizon, an improper weighted function; flags: an improper "
+        "controller, an implausible peak effort)",
         "tab:bench-summary",
         columns,
         rows,

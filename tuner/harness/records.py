@@ -51,6 +51,8 @@ FIELDS: tuple[tuple[str, str], ...] = (
      "and versus tables read (overshoot, settling and effort are the output's and the control's: "
      "the same in either)"),
     ("loop_margins", "gain and phase margins, |S| and |T| peaks over the certificate's plants"),
+    ("flags", "warnings: `improper` controller, `implausible effort` (above the loop's [time] "
+     "peak_effort, else settings.EFFORT_PLAUSIBLE_PER_UNIT_STEP for a unit step)"),
     ("timings", "seconds: design, score"),
     ("variant", "a batch task's grid values: overrides and options"),
     ("task", "a batch task's id"),
@@ -143,6 +145,7 @@ TEXTS: dict[str, Callable[[Record], Any]] = {
     "certified": at("certified"),
     "all_specs": at("all_specs", "certified"),
     "error": at("tracking", "error"),
+    "flags": lambda record: ", ".join(record.get("flags") or ()),
 }
 
 

@@ -15,10 +15,10 @@ from typing import Any
 from tuner import settings
 from tuner.certificate import Certificate, shown_margin, tolerance_note
 from tuner.designs import Design, Status
-from tuner.report.text import text_table, verdict
+from tuner.report.text import cell, text_table, verdict
 from tuner.scoring import Evaluation
 from tuner.spec.problem import Loop, Problem
-from tuner.spec.specs import ERROR_SIGNALS, WEIGHTS, Band
+from tuner.spec.specs import ERROR_SIGNALS, TIME_SPECS, WEIGHTS, Band
 
 
 def problem_summary(problem: Problem) -> dict[str, Any]:
@@ -39,6 +39,10 @@ def problem_summary(problem: Problem) -> dict[str, Any]:
             "evaluate": {"horizon": loop.evaluate.horizon, "samples": loop.evaluate.samples},
             "references": sorted(loop.references),
         }
+        if loop.time.present:  # only then, so that summaries of loops without stay as they were
+            loops[name]["time"] = {"reference": loop.time.reference, **loop.time.limits()}
+            if loop.time.steady_state_error is not None:
+                loops[name]["time"]["disturbance"] = loop.time.disturbance
     return {"problem": problem.name, "source": problem.source, "loops": loops}
 
 
@@ -59,6 +63,7 @@ def problem_text(problem: Problem) -> str:
         lines.append(f"  {name}: P(s) = {info['plant']}  ({box or 'no parameters'})")
         lines += [f"    qft  {spec}" for spec in info["qft"]]
         lines += [f"    hinf {weight} = {text}" for weight, text in info["hinf"].items()]
+        lines += [f"    time {key} = {value:g}" for key, value in info.get("time", {}).items()]
         if info["references"]:
             lines.append(f"    references: {', '.join(info['references'])}")
     return "\n".join(lines)
@@ -385,3 +390,16 @@ def diagnosis_summary(diagnosis: str | Sequence[Mapping[str, Any]] | None) -> st
 def diagnosis_lines(record: Design) -> list[str]:
     """The ``  diagnosis: ...`` lines of a record's printout, one sentence per entry."""
     return [f"  diagnosis: {diagnosis_text(item)}" for item in record.diagnosis]
+
+
+def time_lines(certificate: Mapping[str, Any] | None) -> list[str]:
+    """The printout's line of a design's time-domain specs (none when its loop has none):
+    each value, its limit and the verdict, from a certificate's JSON form."""
+    found = [s for s in (certificate or {}).get("specs", []) if s["name"] in TIME_SPECS]
+    if not found:
+        return []
+    items = [
+        f"{s['name']} {cell(s['value'])} (limit {cell(s['limit'])}, {verdict(s['passed'])})"
+        for s in found
+    ]
+    return [f"  time specs: {'; '.join(items)}"]

@@ -25,7 +25,8 @@ from collections.abc import Mapping
 from typing import Any
 
 from tuner.certificate import Scope
-from tuner.designers.base import Designer, Detail, Flag
+from tuner.designers.base import TIME_EXCHANGE, Designer, Detail, Flag
+from tuner.designers.exchange import hinf_proxies, time_exchange
 from tuner.designers.hinf.options import HinfOptions
 from tuner.designs import Design
 from tuner.errors import SpecError
@@ -67,13 +68,18 @@ class Hinf(Designer):
         Detail("synthesis", "both routes' results and every attempt"),
         Detail("pade_orders", "per Padé order tried: the norms on the approximant and the delay"),
         Detail("qft_certificate", "the loop's QFT specs judged, reported only"),
+        TIME_EXCHANGE,
     )  # fmt: skip
 
     def design(self, loop: Loop, options: HinfOptions) -> Design:
         """Mixed-sensitivity synthesis for ``loop``'s weights (``docs/methods.md``)."""
         from tuner.designers.hinf import designer  # the solvers: imported when designing
 
-        return designer.design(self, loop, options)
+        def solve(inner: Loop, factors: Mapping[str, float]) -> Design:
+            proxied = hinf_proxies(inner, loop.time, factors)
+            return designer.design(self, proxied, options)
+
+        return time_exchange(self, loop, options.time, solve, {"peak_effort"})
 
     def options_from_flags(self, given: Mapping[str, Any]) -> dict[str, Any]:
         """``--plant K=0.9,T=0.2`` becomes parameter values."""
