@@ -68,11 +68,24 @@ class SpecError(TunerError, ValueError):
 
 
 def nearest(name: str, valid: Iterable[str]) -> str | None:
-    """The valid name nearest to a misspelt ``name`` (by :func:`difflib.get_close_matches`,
-    ignoring case, so that ``k`` finds ``K``), or None when none is near."""
-    by_lower = {v.lower(): v for v in sorted(valid, reverse=True)}
-    near = difflib.get_close_matches(name.lower(), list(by_lower), n=1)
-    return by_lower[near[0]] if near else None
+    """The valid name nearest to a misspelt ``name``, or None when none is near: the greatest
+    :func:`similarity`, if its case-blind ratio reaches :data:`NEAR_RATIO` (ties go to the first in
+    sorted order)."""
+    scored = [(similarity(name, v), v) for v in sorted(valid)]
+    best = max(scored, key=lambda item: item[0], default=None)
+    return best[1] if best is not None and best[0][0] >= NEAR_RATIO else None
+
+
+#: How similar (:class:`difflib.SequenceMatcher` ratio, ignoring case) a name must be to be
+#: suggested: difflib's own default cutoff.
+NEAR_RATIO = 0.6
+
+
+def similarity(name: str, other: str) -> tuple[float, float]:
+    """How alike two names are: the ratio ignoring case (so that ``k`` finds ``K``), then the
+    ratio with case (so that ``WtS`` finds ``WS`` before ``WT``)."""
+    blind = difflib.SequenceMatcher(None, name.lower(), other.lower()).ratio()
+    return blind, difflib.SequenceMatcher(None, name, other).ratio()
 
 
 class UnknownKey(SpecError):

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import difflib
 import math
 import tomllib
 from pathlib import Path
@@ -17,7 +16,7 @@ from hypothesis import strategies as st
 
 from tuner import settings
 from tuner.designs import Design
-from tuner.errors import SpecError, UnknownKey
+from tuner.errors import SpecError, UnknownKey, similarity
 from tuner.spec import problem
 
 MANIPULATOR = Path(__file__).resolve().parents[2] / "problems" / "manipulator.toml"
@@ -842,7 +841,8 @@ def test_misspelt_parameters_is_reported_before_the_plant(tmp_path):
         problem.load(path)
     assert str(info.value) == (
         f"{path}: loops.joint1.paramters: unknown key 'paramters'; did you mean 'parameters'? "
-        "(valid keys of loops.joint1: evaluate, hinf, nominal, parameters, plant, qft, reference, time)"
+        "(valid keys of loops.joint1: evaluate, hinf, nominal, parameters, plant, qft, reference, "
+        "time)"
     )
 
 
@@ -950,12 +950,12 @@ def test_a_key_one_edit_away_is_reported_first_with_the_original_suggested(case)
     error = info.value
     assert (error.source, error.table, error.name) == ("typo.toml", ".".join(path), typo)
     assert error.valid == sorted(FIXED_TABLES[path])
-    ratios = {k: difflib.SequenceMatcher(None, typo, k).ratio() for k in FIXED_TABLES[path]}
-    best = max(ratios.values())
-    if ratios[original] == best and list(ratios.values()).count(best) == 1 and best >= 0.6:
+    scores = {k: similarity(typo, k) for k in FIXED_TABLES[path]}
+    best = max(scores.values())
+    if scores[original] == best and list(scores.values()).count(best) == 1 and best[0] >= 0.6:
         assert error.suggestion == original  # the nearest key, when it is clearly the nearest
     elif error.suggestion is not None:
-        assert ratios[error.suggestion] >= ratios[original]
+        assert scores[error.suggestion] >= scores[original]
 
 
 #: Parts of EXAMPLE a valid problem may leave out.
