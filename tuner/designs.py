@@ -206,4 +206,6 @@ def load_design(path: str | Path) -> Design:
         ) from None
     except ValueError as exc:  # an integer too long to convert
         raise SpecError(f"not valid JSON ({exc})", source=str(path)) from None
+    except files.UNPARSABLE as exc:
+        raise files.unparsable(path, "JSON", exc) from None
     return Design.from_dict(data, source=str(path))

@@ -37,6 +37,19 @@ def read_text(path: str | Path, what: str) -> str:
         raise SpecError("not UTF-8 text", source=str(path)) from None
 
 
+#: What a parser raises on a file nested too deep or too big to hold: bad input, not a crash,
+#: when the file is the user's (the readers turn it into a SpecError naming the file).
+UNPARSABLE = (RecursionError, MemoryError, OverflowError)
+
+
+def unparsable(path: str | Path, kind: str, exc: BaseException) -> SpecError:
+    """The error of a ``kind`` ("TOML", "JSON") file that :data:`UNPARSABLE` stopped."""
+    return SpecError(
+        f"{kind} too deeply nested or too large to parse ({type(exc).__name__})",
+        source=str(path),
+    )
+
+
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     """The parsed TOML file ``path`` (see :func:`read_text`); SpecError if it is not TOML."""
     text = read_text(path, what)
@@ -44,6 +57,8 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
         return tomllib.loads(text)
     except ValueError as exc:  # TOMLDecodeError, or an integer too long to convert
         raise SpecError(f"not valid TOML ({exc})", source=str(path)) from None
+    except UNPARSABLE as exc:
+        raise unparsable(path, "TOML", exc) from None
 
 
 def _umask() -> int:

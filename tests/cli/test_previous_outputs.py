@@ -37,6 +37,12 @@ Issue 16, "time-domain specs":
   table, in ``tuner design --json`` documents and ``tuner evaluate --json``, and a ``flags:`` line
   in the ``design`` and ``evaluate`` printouts where a design has one; records' ``options`` gain
   the designers' ``time`` (and QFT ``effort_bound``).
+
+Issue 21, "exit codes as a contract":
+
+- ``tuner --help`` gains the global ``--debug`` flag (an internal error's traceback on standard
+  error) and an epilog listing the exit codes 0, 1, 2, 3 and 130 (``help/tuner.txt``
+  regenerated).
 """
 
 from __future__ import annotations

@@ -6,10 +6,12 @@ errors): :mod:`~tuner.cli.parser` builds the parser (``tuner design``'s methods 
 designer registry), the handlers in :mod:`~tuner.cli.commands`, :mod:`~tuner.cli.robot` and
 :mod:`~tuner.cli.runs` parse what is left and print.
 
-Exit codes: 0 success (for ``verify``: the design passed; for ``design``: every design
-certified), 1 the design failed its certificate, 2 bad input (a clear message on standard error,
-no traceback), 130 interrupted. With ``--json`` standard output holds only the JSON document;
-logs go to standard error.
+Exit codes, a contract of every command (:mod:`~tuner.cli.exits`): 0 pass (for ``verify``: the
+design passed; for ``design``: every design certified; for ``simulate``: every joint settled;
+else: done), 1 a verdict of fail, 2 bad input (a clear message on standard error, no
+traceback), 3 internal error (one line on standard error; the traceback in a log file, or with
+``tuner --debug``), 130 interrupted. With ``--json`` standard output holds only the JSON
+document; logs go to standard error.
 """
 
 from __future__ import annotations
@@ -17,8 +19,14 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from tuner.cli import commands, parser, robot, runs
-from tuner.cli.commands import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
+from tuner.cli import commands, exits, parser, robot, runs
+from tuner.cli.exits import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+)
 from tuner.errors import TunerError
 
 #: The handler of each command.
@@ -38,17 +46,21 @@ HANDLERS = {
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit code."""
+    """Run the command line; returns the exit code (argparse's usage errors, ``--help`` and
+    ``--version`` exit by ``SystemExit``: 2, 0 and 0)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.build(HANDLERS).parse_args(argv)
-    args.argv = argv  # the command as typed, for "regenerate with" lines
+    # The command as typed without the global flags before it, for "regenerate with" lines.
+    args.argv = argv[argv.index(args.command) :]
     try:
         return args.run(args)
     except TunerError as exc:
         print(f"tuner: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:
-        # Output folders that cannot be written, and the like: a message, not a traceback.
+        if exc.errno is None:  # not the system's refusal: a library's error (a lost connection)
+            return exits.internal_error(exc, argv, debug=args.debug)
+        # A file that cannot be read, a folder or disk that cannot be written: a message.
         print(
             f"tuner: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "),
             file=sys.stderr,
@@ -57,6 +69,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tuner: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except Exception as exc:  # anything else is tuner's fault: a line, not a traceback
+        return exits.internal_error(exc, argv, debug=args.debug)
 
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "HANDLERS", "main"]
+__all__ = [
+    "EXIT_BAD_INPUT",
+    "EXIT_FAILED",
+    "EXIT_INTERNAL",
+    "EXIT_INTERRUPTED",
+    "EXIT_OK",
+    "HANDLERS",
+    "main",
+]

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from tuner import api, files, settings
+from tuner.cli.exits import EXIT_FAILED, EXIT_OK
 from tuner.cli.parser import method_flags
 from tuner.designers import DESIGNERS, designer
 from tuner.designs import Design, Status
@@ -24,7 +25,6 @@ from tuner.report import texts
 from tuner.report.flags import flags_line, flags_of
 from tuner.spec.problem import Loop, Problem
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: The file that marks a ``tuner reproduce --out`` folder (an earlier one is replaced).
 REPRODUCTION = "reproduction.json"
 

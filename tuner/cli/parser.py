@@ -12,6 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from tuner import __version__
+from tuner.cli.exits import EPILOG
 from tuner.designers import DESIGNERS
 from tuner.designers.base import Flag
 from tuner.spec.specs import ERROR_SIGNALS
@@ -22,9 +23,16 @@ Handler = Callable[[argparse.Namespace], int]
 def build(handlers: dict[str, Handler]) -> argparse.ArgumentParser:
     """The parser; ``handlers`` maps each command to the function that runs it."""
     parser = argparse.ArgumentParser(
-        prog="tuner", description="Robust controller tuning for uncertain plants, certified."
+        prog="tuner",
+        description="Robust controller tuning for uncertain plants, certified.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,  # the epilog's table as written
     )
     parser.add_argument("--version", action="version", version=f"tuner {__version__}")
+    parser.add_argument(
+        "--debug", action="store_true",
+        help="on an internal error (exit 3), print the traceback on standard error",
+    )  # fmt: skip
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in (
         add_check, add_verify, add_evaluate, add_design, add_reproduce, add_identify,

@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 
 from tuner import api, files, settings
-from tuner.cli.commands import EXIT_FAILED, EXIT_OK, command_line, note
+from tuner.cli.commands import command_line, note
+from tuner.cli.exits import EXIT_FAILED, EXIT_OK
 from tuner.errors import SpecError
 from tuner.report import texts
 

@@ -8,7 +8,8 @@ import sys
 from pathlib import Path
 
 from tuner import api, files
-from tuner.cli.commands import EXIT_OK, command_line
+from tuner.cli.commands import command_line
+from tuner.cli.exits import EXIT_OK
 from tuner.errors import SpecError
 
 

@@ -197,10 +197,13 @@ def read_records(path: str | Path) -> list[dict[str, Any]]:
             continue
         try:
             record = json.loads(line)
-        except json.JSONDecodeError as exc:
+        except ValueError as exc:  # JSONDecodeError, or an integer too long to convert
             raise SpecError(
-                f"not valid JSON ({exc.msg})", source=str(path), key=f"line {number}"
-            ) from None
+                f"not valid JSON ({getattr(exc, 'msg', exc)})", source=str(path),
+                key=f"line {number}",
+            ) from None  # fmt: skip
+        except files.UNPARSABLE as exc:
+            raise files.unparsable(path, "JSON", exc).located(key=f"line {number}") from None
         if not isinstance(record, dict) or not {"loop", "design"} <= set(record):
             raise SpecError(
                 "not a benchmark record", source=str(path), key=f"line {number}",
