@@ -170,7 +170,6 @@ def test_table_of_a_bench_with_failing_designs_exits_0(capsys, folder):
     assert code == EXIT_OK and "high" in text and "lead" in text
 
 
-@pytest.mark.slow
 def test_reproduce_exits_0(capsys):
     assert run(capsys, "reproduce", "paper", "--json")[0] == EXIT_OK
 
@@ -379,6 +378,27 @@ def test_a_long_message_is_one_line_cut_short(capsys, monkeypatch, folder):
     (line,) = err.strip().splitlines()
     assert line.startswith("tuner: internal error: ValueError: a multiline xxx") and "..." in line
     assert len(line) < 500
+
+
+def test_without_a_writable_temporary_folder_the_line_says_to_rerun_with_debug(
+    capsys, monkeypatch, folder
+):
+    monkeypatch.setattr(tempfile, "tempdir", str(folder / "file" / "sub"))  # under a file
+    _inject(monkeypatch, CRASH_SITES[0], RuntimeError("boom"))
+    code, _, err = run(capsys, *_crash_argv(CRASH_SITES[0], folder))
+    assert code == EXIT_INTERNAL
+    assert err.strip() == (
+        "tuner: internal error: RuntimeError: boom (a bug; rerun with tuner --debug for the "
+        "traceback)"
+    )
+
+
+def test_debug_is_not_part_of_the_regenerate_line(capsys, folder):
+    out = folder / "bench"
+    argv = ["bench", str(folder / "tiny.toml"), "--methods", "reference", "--no-plots"]
+    assert run(capsys, "--debug", *argv, "--samples", "2", "--out", str(out))[0] == EXIT_OK
+    manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
+    assert manifest["command"] == " ".join(["tuner", *argv, "--samples", "2", "--out", str(out)])
 
 
 # ---- the contract's documents ---------------------------------------------------------------
