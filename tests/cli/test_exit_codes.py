@@ -104,6 +104,8 @@ def folder(tmp_path, monkeypatch):
     (tmp_path / "bad.toml").write_text("name = [unclosed\n")
     (tmp_path / "bad.json").write_text('{"controller": ')
     (tmp_path / "bad.jsonl").write_text("{not json}\n")
+    (tmp_path / "latin.toml").write_bytes(b'name = "\xff"\n')  # not UTF-8
+    (tmp_path / "latin-plan.toml").write_text(PLAN.replace("tiny.toml", "latin.toml"))
     (tmp_path / "file").write_text("")
     return tmp_path
 
@@ -208,6 +210,8 @@ BAD_INPUT = [
     ["batch", "{f}/missing.toml"],
     ["batch", "{f}/bad.toml"],
     ["batch", "{f}/plan.toml", "--workers", "x"],
+    ["batch", "{f}/latin-plan.toml", "--out", "{f}/batch"],
+    ["check", "{f}/latin.toml"],
     ["sweep", "{f}/missing.toml", "--out", "{f}/sweep"],
     ["sweep", "{f}/bad.toml", "--out", "{f}/sweep"],
     ["sweep", "{f}/space.toml", "--trials", "x"],

@@ -183,7 +183,7 @@ def load(path: str | Path) -> Plan:
     for problem_file in problem_files:
         # Named relative to the plan, so that a task's id does not depend on the working folder.
         relative = os.path.relpath(problem_file, path.parent)
-        text = problem_file.read_text(encoding="utf-8")
+        text = files.read_text(problem_file, "problem file")
         for loop in _loops(top, problem_mod.load(problem_file), loops, relative):
             for method in methods:
                 for variant in variants[method]:
