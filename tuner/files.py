@@ -1,6 +1,13 @@
 """Safe file output: a result file is either complete or absent, never half-written; an output
 folder is replaced as a whole or not at all; every output location is checked before anything
 runs; files and folders get the modes the umask asks for, as ``open`` and ``mkdir`` give them.
+
+Names that become path components (problem, loop, plan, sweep and robot names) follow one rule,
+:func:`check_name`, checked where they are read; every writer that joins a name to a folder
+joins it with :func:`inside`, which refuses a path that leaves the folder. The temporaries of a
+write (``.NAME.TAG.XXXXXXXX.tmp`` files, ``.NAME.TAG.XXXXXXXX.new`` and ``.old`` folders; TAG
+names the writing host and process) that a killed process leaves behind are removed by the next
+write of the same target (:func:`remove_orphans`).
 """
 
 from __future__ import annotations
@@ -11,13 +18,18 @@ import hashlib
 import json
 import math
 import os
+import re
 import shutil
+import socket
 import tempfile
+import time
 import tomllib
+import unicodedata
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from tuner import settings
 from tuner.errors import SpecError
 
 
@@ -54,15 +66,23 @@ def _umask() -> int:
 
 
 def write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (temporary file in the same folder, then rename),
-    with the mode ``open`` would give a new file (0o666 less the umask)."""
+    """Write ``text`` to ``path`` atomically as UTF-8 (see :func:`write_bytes`)."""
+    return write_bytes(path, text.encode("utf-8"))
+
+
+def write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (temporary file in the same folder, then rename),
+    with the mode ``open`` would give a new file (0o666 less the umask); orphaned temporaries
+    of ``path`` are removed first (:func:`remove_orphans`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    remove_orphans(path)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=_temporary_prefix(path),
+                                         suffix=".tmp")  # fmt: skip
     try:
         os.fchmod(handle, 0o666 & ~_umask())  # mkstemp makes it 0600, whatever the umask
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(data)
         os.replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
@@ -195,7 +215,8 @@ def replace_folder(
     out = check_replaceable(out, "output folder", marker=marker, allowed=(*keep, *allowed))
     out = out.absolute()  # "." has no name to put a staging folder beside
     out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".new"))
+    remove_orphans(out)
+    staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=_temporary_prefix(out), suffix=".new"))
     try:
         os.chmod(staging, 0o777 & ~_umask())  # mkdtemp makes it 0700, whatever the umask
         yield staging
@@ -212,7 +233,7 @@ def _swap(out: Path, staging: Path, keep: Sequence[str]) -> None:
     carried = [n for n in keep if (out / n).exists() and not (staging / n).exists()]
     for name in carried:
         os.rename(out / name, staging / name)
-    aside = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".old"))
+    aside = Path(tempfile.mkdtemp(dir=out.parent, prefix=_temporary_prefix(out), suffix=".old"))
     try:
         os.rename(out, aside / out.name)
     except BaseException:
@@ -229,3 +250,168 @@ def _swap(out: Path, staging: Path, keep: Sequence[str]) -> None:
         raise
     finally:
         shutil.rmtree(aside, ignore_errors=True)
+
+
+# --- Names and paths ---------------------------------------------------------------------------
+
+#: What :func:`check_name` accepts, in words (the POSIX portable file-name characters).
+NAME_RULE = (
+    f"1 to {settings.NAME_MAX_LENGTH} characters of A-Z a-z 0-9 _ - . (a dot only between two "
+    "others)"
+)
+_NAME = re.compile(r"[A-Za-z0-9_-]+(?:\.[A-Za-z0-9_-]+)*")
+
+
+def check_name(
+    name: object, what: str, *, source: str | None = None, key: str | None = None
+) -> str:
+    """``name`` if it may become a path component (a file or folder name), else an error.
+
+    The rule (:data:`NAME_RULE`): POSIX portable file-name characters only, so no separator, no
+    absolute path, no ``..`` and no hidden file; not empty and at most
+    :data:`tuner.settings.NAME_MAX_LENGTH` characters; and unchanged by Unicode NFKC
+    normalisation (:func:`check_normalised`).
+
+    Parameters
+    ----------
+    name
+        The name (anything else than a string is refused too).
+    what
+        What it names, for the message (e.g. ``"loop name"``).
+    source, key
+        Where it was found (the file and the dotted key).
+
+    Raises
+    ------
+    SpecError
+        Located at ``source`` and ``key``, saying which part of the rule fails.
+    """
+    if not isinstance(name, str):
+        raise SpecError(f"invalid {what}", source=source, key=key, expected="a string", got=name)
+    check_normalised(name, what, source=source, key=key)
+    if not name:
+        problem = "empty"
+    elif len(name) > settings.NAME_MAX_LENGTH:
+        problem = f"{len(name)} characters long"
+    elif _NAME.fullmatch(name) is None:
+        problem = "not a safe file name"
+    else:
+        return name
+    raise SpecError(
+        f"invalid {what} ({problem}: it becomes a file or folder name)", source=source,
+        key=key, expected=NAME_RULE, got=name,
+    )  # fmt: skip
+
+
+def check_normalised(
+    name: str, what: str, *, source: str | None = None, key: str | None = None
+) -> str:
+    """``name`` if Unicode NFKC normalisation leaves it as it is, else an error naming the
+    normalised form: Python normalises identifiers so (a full-width ``ｋ`` in an expression is
+    ``k``), and two names that look alike must not name two things.
+
+    Raises
+    ------
+    SpecError
+        Located at ``source`` and ``key``.
+    """
+    normalised = unicodedata.normalize("NFKC", name)
+    if normalised != name:
+        raise SpecError(
+            f"invalid {what}: Unicode normalisation (NFKC) changes it to {normalised!r}",
+            source=source, key=key, expected=f"{normalised!r} as written", got=name,
+        )  # fmt: skip
+    return name
+
+
+def inside(folder: str | Path, *parts: str) -> Path:
+    """The path ``folder/parts...``, checked to lie below ``folder`` once both are resolved
+    (the second line of defence behind :func:`check_name`: a name joined to a folder never
+    writes outside it, whatever it holds).
+
+    Raises
+    ------
+    SpecError
+        If the joined path is ``folder`` itself or lies outside it.
+    """
+    joined = Path(folder).joinpath(*parts)
+    base = Path(folder).resolve()
+    # The last component is not followed: a file written there replaces a link, not its target.
+    target = Path(os.path.normpath(base.joinpath(*parts)))
+    target = target.parent.resolve() / target.name
+    if base not in target.parents:
+        raise SpecError(
+            "a name would write outside its output folder", source=str(folder),
+            expected=f"a path inside {str(folder)!r}", got=str(joined),
+        )  # fmt: skip
+    return joined
+
+
+# --- Temporaries -------------------------------------------------------------------------------
+
+#: The writer's tag in a temporary's name: a hash of the host's name, and the process id.
+_HOST = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
+_TEMPORARY = re.compile(r"\.(?P<host>[0-9a-f]{8})-(?P<pid>[0-9]+)\.[^.]+\.(?:tmp|new|old)")
+
+
+def _temporary_prefix(target: Path) -> str:
+    """The start of the name of a temporary of ``target``: hidden, naming the target, the host
+    and the process, so that :func:`remove_orphans` can tell a live writer's from an orphan."""
+    return f".{target.name}.{_HOST}-{os.getpid()}."
+
+
+def remove_orphans(target: str | Path) -> list[Path]:
+    """Remove the temporaries of ``target`` (files and folders beside it, see
+    :func:`_temporary_prefix`) that a killed writer left: those of a process of this host that
+    is no longer alive, and those of any host untouched for
+    :data:`tuner.settings.TEMPORARY_MAX_AGE` seconds. A live writer's temporaries are kept.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The removed temporaries.
+    """
+    target = Path(target)
+    prefix = f".{target.name}"
+    removed = []
+    with contextlib.suppress(OSError), os.scandir(target.parent) as entries:
+        for entry in entries:
+            found = entry.name.startswith(prefix) and _TEMPORARY.fullmatch(
+                entry.name[len(prefix) :]
+            )
+            if found and _orphaned(Path(entry.path), found["host"], int(found["pid"])):
+                _remove(Path(entry.path))
+                removed.append(Path(entry.path))
+    return removed
+
+
+def _orphaned(path: Path, host: str, pid: int) -> bool:
+    """Whether the temporary ``path`` of process ``pid`` on ``host`` is an orphan."""
+    try:
+        age = time.time() - path.lstat().st_mtime
+    except OSError:  # gone already: its writer renamed or removed it
+        return False
+    if age > settings.TEMPORARY_MAX_AGE:
+        return True
+    return host == _HOST and not _alive(pid)
+
+
+def _alive(pid: int) -> bool:
+    """Whether a process ``pid`` runs on this host (signal 0 tests it without signalling)."""
+    if pid <= 0:  # 0 and below would signal process groups: no writer has such an id
+        return False
+    try:
+        os.kill(pid, 0)
+    except (ProcessLookupError, OverflowError):  # no such process; an id no process can have
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def _remove(path: Path) -> None:
+    """Remove a file or a folder tree, whatever is left of it."""
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        path.unlink(missing_ok=True)

@@ -167,6 +167,17 @@ MARGIN_BISECTIONS = 50
 #: Significant digits of the numbers in Markdown and LaTeX tables (CSV keeps full precision).
 TABLE_DIGITS = 4
 
+# --- Names and files (tuner.files) -------------------------------------------------------------
+#: Longest name that becomes a file or folder name (problem, loop, plan, sweep and robot names):
+#: with the prefixes and suffixes tuner adds (``nyquist_NAME.png``, a temporary's
+#: ``.NAME.TAG.XXXXXXXX.tmp``), well inside the 255 bytes of a file name on common file systems.
+NAME_MAX_LENGTH = 100
+#: Seconds after which a temporary of an output (``.NAME.*.tmp``, ``.new``, ``.old``) left by a
+#: writer counts as orphaned whatever its process (that of another host cannot be asked, and a
+#: process id is reused): the next write of the same target removes it. A temporary of a process
+#: of this host that is no longer alive is removed at once.
+TEMPORARY_MAX_AGE = 24 * 3600.0
+
 # --- Robot model, identification and nonlinear validation (tuner.robot) ----------------------
 #: Motor speed (rad/s, at the motor shaft) over which Coulomb friction rises from 0 to its full
 #: value: friction = Tc * tanh(speed / this). A sign function would make the ODE discontinuous.

@@ -165,6 +165,14 @@ class Table:
             raise self.error(name, "wrong type", expected="a list of strings", got=value)
         return value
 
+    def name(self, name: str, what: str, *, stem: str | None = None) -> str:
+        """A string that becomes a file or folder name (``what``, e.g. "plan name"), checked by
+        :func:`tuner.files.check_name`; required unless the file's ``stem`` stands in for it."""
+        value = self.string(name, required=stem is None, default=stem or "")
+        if not self.has(name):
+            what = f"{what} (the file's name, as it sets no {name!r})"
+        return files.check_name(value, what, source=self.source, key=self.key(name))
+
     def expect(self, valid: Iterable[str]) -> None:
         """Declare every key the table takes, and reject any other now: a misspelt key is
         reported before any value of the table is parsed (a misspelt ``parameters`` would

@@ -27,6 +27,9 @@ from tuner.spec.problem import Loop, Problem
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: The file that marks a ``tuner reproduce --out`` folder (an earlier one is replaced).
 REPRODUCTION = "reproduction.json"
+#: The folder of the default output folders (``results/PROBLEM``, ``results/batch/PLAN``,
+#: ``results/sweep/SWEEP``), relative to the folder the command runs in.
+RESULTS = Path("results")
 
 
 def note(message: str) -> None:
@@ -108,7 +111,7 @@ def design(args: argparse.Namespace) -> int:
         if args.compare:
             comparisons += api.compare(loop, record)
         if args.plot is not None:
-            folder = args.plot / loop.name if len(loops) > 1 else args.plot
+            folder = files.inside(args.plot, loop.name) if len(loops) > 1 else args.plot
             written = api.figures(loop, record, folder)
             note(f"wrote {len(written)} figure(s) into {folder}")
         if not args.json:
@@ -186,7 +189,7 @@ def _write_designs(
         note(f"wrote {out}")
         return
     for document in documents:
-        files.write_text(out / f"{document['loop']}.json", files.dumps(document))
+        files.write_text(files.inside(out, f"{document['loop']}.json"), files.dumps(document))
     if comparisons:
         files.write_text(out / "comparison.json", files.dumps(comparisons))
         methods = " and ".join(sorted({d["method"] for d in documents}))
@@ -237,7 +240,7 @@ def bench(args: argparse.Namespace) -> int:
     methods = None
     if args.methods is not None:
         methods = [name.strip() for name in args.methods.split(",") if name.strip()]
-    out = args.out if args.out is not None else Path("results") / problem.name
+    out = args.out if args.out is not None else files.inside(RESULTS, problem.name)
     files.check_replaceable(out, "--out", marker=output.MANIFEST, allowed=(PARTIAL,))
     robot = api.load_robot(args.robot) if args.robot is not None else None
     log = progress("bench")

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from tuner import api, files
-from tuner.cli.commands import EXIT_OK, command_line
+from tuner.cli.commands import EXIT_OK, RESULTS, command_line
 from tuner.errors import SpecError
 
 
@@ -18,7 +18,7 @@ def batch(args: argparse.Namespace) -> int:
     from tuner.runs import plans
 
     plan = plans.load(args.plan)
-    out = args.out if args.out is not None else Path("results") / "batch" / plan.name
+    out = args.out if args.out is not None else files.inside(RESULTS / "batch", plan.name)
     try:
         outcome = batches.run(
             plan, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
@@ -40,7 +40,9 @@ def sweep(args: argparse.Namespace) -> int:
     if args.space == "show":
         if not args.study:
             raise SpecError("tuner sweep show needs the study name", expected="sweep show STUDY")
-        out = args.out if args.out is not None else Path("results") / "sweep" / args.study
+        if args.out is None:  # the study's name is the default folder's name
+            files.check_name(args.study, "study name", key="STUDY")
+        out = args.out if args.out is not None else files.inside(RESULTS / "sweep", args.study)
         storage = args.storage or study.default_storage(out)
         sys.stdout.write(report.summary(study.load_study(args.study, storage), storage))
         return EXIT_OK
@@ -48,7 +50,7 @@ def sweep(args: argparse.Namespace) -> int:
         raise SpecError("unexpected argument", expected="tuner sweep SPACE.toml", got=args.study)
     trials.check_trials(args.trials, args.timeout)
     chosen = space.load(args.space)
-    out = args.out if args.out is not None else Path("results") / "sweep" / chosen.name
+    out = args.out if args.out is not None else files.inside(RESULTS / "sweep", chosen.name)
     files.check_writable(out, "--out", folder=True)
     storage = args.storage or study.default_storage(out)
     command = command_line(args)

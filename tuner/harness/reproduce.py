@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tuner import toml
+from tuner import files, toml
 from tuner.certificate import verify
 from tuner.errors import SpecError
 from tuner.scoring.family import score
@@ -64,7 +64,8 @@ def resolve(name: str) -> Path:
     path = Path(name)
     if path.suffix == ".toml" or path.exists():
         return path
-    candidate = REPRODUCTIONS / f"{name}.toml"
+    files.check_name(name, "reproduction name (not a .toml file)", key="NAME")
+    candidate = files.inside(REPRODUCTIONS, f"{name}.toml")
     if not candidate.exists():
         known = (
             sorted(p.stem for p in REPRODUCTIONS.glob("*.toml")) if REPRODUCTIONS.is_dir() else []

@@ -190,7 +190,7 @@ def from_dict(data: object, *, source: str = "<api>") -> Robot:
     """Validate a robot given as nested mappings (the parsed TOML) and build it."""
     top = Table(data, source, "")
     top.expect(("name", "description", "gravity", "joints"))
-    name = top.string("name", required=True)
+    name = top.name("name", "robot name")  # an identified problem is named after it
     top.string("description")
     gravity = top.numbers("gravity", 3, required=True)
     raw = top.raw("joints", required=True)

@@ -168,7 +168,7 @@ def load(path: str | Path) -> Plan:
     path = Path(path)
     top = toml.load(path, "plan file")
     top.expect(PLAN_KEYS)
-    name = top.string("name", default=path.stem)
+    name = top.name("name", "plan name", stem=path.stem)
     top.string("description")
     problem_files = _expand(top, "problems", path.parent)
     try:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from tuner import settings, toml
+from tuner import files, settings, toml
 from tuner.designs import Design
 from tuner.errors import SpecError, UnknownKey, UnsupportedProblem
 from tuner.lti.tf import TF
@@ -158,11 +158,13 @@ def from_dict(data: Mapping[str, Any], *, source: str = "<api>") -> Problem:
     """Validate a problem given as nested mappings (the parsed TOML)."""
     top = Table(data, source, "")
     top.expect(TOP_KEYS)
-    name = top.string("name", required=True)
+    name = top.name("name", "problem name")
     description = top.string("description", default="")
     loops_table = top.table("loops", required=True)
     if not loops_table.keys():
         raise SpecError("a problem needs at least one loop", source=source, key="loops")
+    for key in loops_table:
+        files.check_name(key, "loop name", source=source, key=loops_table.key(key))
     loops = {key: _loop(key, loops_table.table(key, required=True)) for key in loops_table}
     top.finish()
     return Problem(name=name, loops=loops, description=description, source=source)
@@ -225,6 +227,8 @@ def _parameters(table: Table) -> tuple[Parameter, ...]:
     box = table.table("parameters")
     result = []
     for pname in box:
+        # Python reads a full-width `ｋ` in an expression as `k`: such a name could never be used.
+        files.check_normalised(pname, "parameter name", source=box.source, key=box.key(pname))
         if not expr_mod.check_parameter_name(pname):
             raise box.error(
                 pname,

@@ -2,20 +2,20 @@
 
 matplotlib is imported inside the functions (importing the figures stays cheap) and drives the
 Agg canvas directly, without pyplot's global state. Every file is written atomically: drawn into
-memory, saved to a temporary file in the target folder (created if missing), then renamed over the
-target, so a failure leaves no partial file and keeps the previous one.
+memory, then written by :func:`tuner.files.write_bytes` (a temporary file in the target folder,
+created if missing, renamed over the target), so a failure leaves no partial file and keeps the
+previous one.
 """
 
 from __future__ import annotations
 
-import os
-import tempfile
+import io
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tuner import settings
+from tuner import files, settings
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -51,21 +51,13 @@ def db(value: np.ndarray) -> np.ndarray:
 
 
 def save(fig: Figure, path: str | Path) -> Path:
-    """Write ``fig`` as PNG to ``path`` atomically (temporary file in the same folder, renamed).
+    """Write ``fig`` as PNG to ``path`` atomically (:func:`tuner.files.write_bytes`).
 
     Returns
     -------
     pathlib.Path
         The written file.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            fig.savefig(stream, format="png")
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+    stream = io.BytesIO()
+    fig.savefig(stream, format="png")
+    return files.write_bytes(path, stream.getvalue())

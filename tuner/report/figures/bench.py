@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tuner import files
 from tuner.report.figures import loops
 from tuner.report.figures.base import colours, figure, save
 from tuner.report.figures.data import VERDICTS, BenchData, MethodStepsData, SummaryData
@@ -37,12 +38,13 @@ def benchmark(data: BenchData, folder: str | Path) -> list[Path]:
     """
     folder = Path(folder)
     written = []
-    for name, steps in data.steps.items():
-        written.append(method_steps(steps, folder / f"steps_{name}.png"))
+    for name, steps in data.steps.items():  # loop names (checked at load, and joined inside)
+        written.append(method_steps(steps, files.inside(folder, f"steps_{name}.png")))
         if name in data.bode:
-            written.append(loops.bode(data.bode[name], folder / f"bode_{name}.png"))
+            written.append(loops.bode(data.bode[name], files.inside(folder, f"bode_{name}.png")))
         if name in data.nyquist:
-            written.append(loops.nyquist(data.nyquist[name], folder / f"nyquist_{name}.png"))
+            path = files.inside(folder, f"nyquist_{name}.png")
+            written.append(loops.nyquist(data.nyquist[name], path))
     return [*written, summary(data.summary, folder / SUMMARY)]
 
 

@@ -137,7 +137,7 @@ def load(path: str | Path) -> Space:
                         expected=f"one of {sorted(problem.loops)}")  # fmt: skip
     sampler, fixed = top.table("sampler"), top.table("fixed")
     space = Space(
-        name=top.string("name", default=path.stem),
+        name=top.name("name", "sweep name", stem=path.stem),
         source=str(path),
         problem_source=str(problem_path),
         problem_text=problem_path.read_text(encoding="utf-8"),
