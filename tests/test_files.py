@@ -7,14 +7,19 @@ import contextlib
 import hashlib
 import json
 import os
+import re
 import stat
 import subprocess
 import sys
+import time
+import unicodedata
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
-from tuner import files
+from tuner import files, settings
 from tuner.errors import SpecError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -182,3 +187,162 @@ def test_the_folder_one_is_in_is_never_replaced(tmp_path, monkeypatch):
     with files.replace_folder("sub") as staging:  # a folder below it is
         files.write_text(staging / "a.txt", "a\n")
     assert (inside / "sub" / "a.txt").read_text() == "a\n"
+
+
+# --- Names and paths -----------------------------------------------------------------------
+
+NAME_CHARACTERS = "aZ09_-./\\ ｋé\x00:"
+
+
+@given(st.text(alphabet=NAME_CHARACTERS, max_size=12))
+def test_an_accepted_name_is_one_plain_visible_component_of_the_folder(name):
+    try:
+        files.check_name(name, "loop name", source="p.toml", key=f"loops.{name}")
+    except SpecError as exc:
+        assert exc.source == "p.toml" and exc.key == f"loops.{name}"
+        assert "invalid loop name" in str(exc)
+        return
+    folder = Path("/srv/out")
+    assert Path(name).parts == (name,) and not name.startswith(".")
+    assert files.inside(folder, name).parent == folder
+    assert unicodedata.normalize("NFKC", name) == name and name.isascii()
+    assert ".." not in name and not name.endswith(".")
+
+
+@pytest.mark.parametrize(
+    ("name", "says"),
+    [
+        ("../x/y", "not a safe file name"),
+        ("/abs/y", "not a safe file name"),
+        ("a/b", "not a safe file name"),
+        ("a\\b", "not a safe file name"),
+        ("..", "not a safe file name"),
+        (".hidden", "not a safe file name"),
+        ("a.", "not a safe file name"),
+        ("", "empty"),
+        ("x" * (settings.NAME_MAX_LENGTH + 1), f"{settings.NAME_MAX_LENGTH + 1} characters long"),
+        ("ｋ", "Unicode normalisation (NFKC) changes it to 'k'"),
+        ("ﬁlter", "changes it to 'filter'"),
+    ],
+)
+def test_check_name_says_why_a_name_is_refused(name, says):
+    with pytest.raises(SpecError, match=re.escape(says)) as caught:
+        files.check_name(name, "plan name", source="plan.toml", key="name")
+    assert str(caught.value).startswith("plan.toml: name: invalid plan name")
+
+
+@pytest.mark.parametrize("name", ["joint1", "manipulator-limited", "a.b", "con", "x" * 100, "-x"])
+def test_check_name_accepts_plain_names(name):
+    assert files.check_name(name, "loop name") == name
+
+
+@pytest.mark.parametrize("parts", [("..", "x"), ("/elsewhere",), ("a", "..", ".."), (".",), ()])
+def test_inside_refuses_a_path_that_leaves_its_folder(tmp_path, parts):
+    with pytest.raises(SpecError, match="would write outside its output folder"):
+        files.inside(tmp_path / "out", *parts)
+
+
+def test_inside_follows_links_on_the_way_but_not_the_last_one(tmp_path):
+    (tmp_path / "out").mkdir()
+    (tmp_path / "elsewhere").mkdir()
+    (tmp_path / "out" / "link").symlink_to(tmp_path / "elsewhere")
+    with pytest.raises(SpecError, match="outside"):
+        files.inside(tmp_path / "out", "link", "a.json")
+    # A file written at the link replaces the link (os.replace), not what it points to.
+    assert files.inside(tmp_path / "out", "link") == tmp_path / "out" / "link"
+    assert files.inside(tmp_path / "out", "sub", "a.json") == tmp_path / "out" / "sub" / "a.json"
+
+
+# --- Temporaries left by a killed writer -------------------------------------------------------
+
+#: A child process that starts writing ``TARGET`` (a file, or with "folder" a replaced folder) and
+#: then, with "kill", is killed by SIGKILL mid-write, or else waits (a live writer) until killed.
+WRITER = """
+import os, signal, sys, time
+from tuner import files
+target, kind, fate = sys.argv[1:]
+def stop(*args):
+    print("writing", flush=True)
+    if fate == "kill":
+        os.kill(os.getpid(), signal.SIGKILL)
+    time.sleep(600)
+if kind == "file":
+    os.replace = stop
+    files.write_text(target, "new\\n")
+else:
+    with files.replace_folder(target) as staging:
+        stop()
+"""
+
+
+@contextlib.contextmanager
+def writer(target: Path, kind: str, fate: str):
+    """A writer process of ``target``, stopped mid-write (see :data:`WRITER`)."""
+    child = subprocess.Popen(
+        [sys.executable, "-c", WRITER, str(target), kind, fate], cwd=ROOT, stdout=subprocess.PIPE,
+        text=True,
+    )  # fmt: skip
+    try:
+        assert child.stdout.readline() == "writing\n"
+        if fate == "kill":
+            child.wait(timeout=60)
+        yield child
+    finally:
+        child.kill()
+        child.wait(timeout=60)
+
+
+def temporaries(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith("."))
+
+
+@pytest.mark.processes
+@pytest.mark.parametrize("kind", ["file", "folder"])
+def test_the_next_write_removes_what_a_killed_writer_left_and_keeps_a_live_ones(tmp_path, kind):
+    target = tmp_path / ("a.json" if kind == "file" else "out")
+    with writer(target, kind, "kill"):
+        pass
+    orphans = temporaries(tmp_path)
+    assert len(orphans) == 1 and orphans[0].startswith(f".{target.name}.")
+    unrelated = [tmp_path / f".{target.name}.old.tmp", tmp_path / ".b.json.x-1.abc.tmp"]
+    for path in unrelated:  # not a temporary of tuner's (no writer tag), or another target's
+        path.write_text("")
+    with writer(target, kind, "wait") as live:
+        mine = set(temporaries(tmp_path)) - set(orphans) - {p.name for p in unrelated}
+        assert len(mine) == 1 and f"-{live.pid}." in mine.pop()
+        if kind == "file":
+            files.write_text(target, "x\n")
+        else:
+            with files.replace_folder(target) as staging:
+                files.write_text(staging / "b.txt", "b\n")
+        left = set(temporaries(tmp_path))
+        assert orphans[0] not in left  # the killed writer's, removed
+        assert len(left - {p.name for p in unrelated}) == 1  # the live writer's, kept
+    assert all(path.exists() for path in unrelated)
+
+
+@pytest.mark.processes
+def test_a_temporary_older_than_the_limit_counts_as_orphaned_whatever_its_process(tmp_path):
+    # (Another host's process cannot be asked, and a process id is reused.)
+    target = tmp_path / "a.json"
+    with writer(target, "file", "wait"):
+        (live,) = temporaries(tmp_path)
+        old = time.time() - settings.TEMPORARY_MAX_AGE - 60
+        os.utime(tmp_path / live, (old, old))
+        files.write_text(target, "x\n")
+        assert temporaries(tmp_path) == []
+
+
+def test_a_write_in_progress_in_this_process_is_never_taken_for_an_orphan(tmp_path, monkeypatch):
+    target = tmp_path / "a.json"
+    replace = os.replace
+
+    def nested(source, destination):  # while the outer write's temporary is there
+        monkeypatch.setattr(os, "replace", replace)
+        files.write_text(target, "inner\n")
+        assert Path(source).exists()
+        replace(source, destination)
+
+    monkeypatch.setattr(os, "replace", nested)
+    files.write_text(target, "outer\n")
+    assert target.read_text() == "outer\n" and temporaries(tmp_path) == []
