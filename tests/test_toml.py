@@ -134,3 +134,14 @@ def test_the_suggestion_ignores_case():
     with pytest.raises(UnknownKey) as info:
         Table({"ws": "1"}, "p.toml", "loops.j.hinf").expect(("WS", "WU", "WT", "max_norm"))
     assert info.value.suggestion == "WS"
+
+
+def test_a_name_is_checked_as_a_file_name_and_the_stem_that_stands_in_for_it_too():
+    assert Table({"name": "tiny-batch"}, "plan.toml").name("name", "plan name") == "tiny-batch"
+    assert Table({}, "tiny.toml").name("name", "plan name", stem="tiny") == "tiny"
+    with pytest.raises(SpecError, match=r"^plan\.toml: name: invalid plan name \(not a safe"):
+        Table({"name": "../x"}, "plan.toml").name("name", "plan name")
+    with pytest.raises(SpecError, match="invalid plan name \\(the file's name, as it sets no"):
+        Table({}, ".hidden.toml").name("name", "plan name", stem=".hidden")
+    with pytest.raises(SpecError, match="missing key"):
+        Table({}, "problem.toml").name("name", "problem name")
