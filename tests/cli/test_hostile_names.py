@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from tuner import settings
 from tuner.cli import EXIT_BAD_INPUT, EXIT_OK, main
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -179,6 +180,17 @@ def test_a_hostile_robot_name_is_refused_at_load(capsys, tmp_path, where, name, 
     robot = write(inputs, "robot.toml", text)
     argv = [str(robot) if a == "{robot}" else a for a in argv]
     refused(capsys, tmp_path, argv, robot, "invalid robot name")
+
+
+def test_a_robot_name_too_long_to_name_its_identified_problem_is_refused_before_identifying(
+    capsys, tmp_path, where
+):
+    inputs, _ = where
+    name = "r" * (settings.NAME_MAX_LENGTH - 1)  # a name, but not with "-identified" appended
+    text = PUMA.read_text(encoding="utf-8").replace('name = "puma560"', f'name = "{name}"', 1)
+    robot = write(inputs, "robot.toml", text)
+    argv = ["identify", robot, "--joints", "1", "--points", "2", "--out", "id.toml"]
+    refused(capsys, tmp_path, argv, robot, "the identified problem's name")
 
 
 def test_the_robot_file_names_its_robot_as_the_hostile_tests_assume():

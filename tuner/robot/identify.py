@@ -30,6 +30,8 @@ from tuner.errors import SpecError
 from tuner.robot.model import Robot
 from tuner.spec import problem as problem_mod
 
+#: The identified problem's name is the robot's name and this.
+IDENTIFIED = "-identified"
 #: Tables of a template loop copied into the identified loops (the plant and references are not).
 _SPEC_TABLES = ("qft", "hinf", "evaluate")
 
@@ -208,7 +210,8 @@ def identify(
     Raises
     ------
     SpecError
-        On an unknown joint, a repeated joint, ``points < 1``, negative noise or pad.
+        On an unknown joint, a repeated joint, ``points < 1``, negative noise or pad, or a robot
+        name too long to name the identified problem (:data:`IDENTIFIED` appended).
     """
     indices = [robot.joint_index(j, key="--joints") for j in joints]
     if len(set(indices)) != len(indices) or not indices:
@@ -219,6 +222,9 @@ def identify(
         raise SpecError("wrong noise level", key="--noise", expected="a number >= 0", got=noise)
     if not (math.isfinite(pad) and 0 <= pad < 1):
         raise SpecError("wrong interval pad", expected="a fraction in [0, 1)", got=pad)
+    # The identified problem is named after the robot: its name must be a name too (short enough).
+    files.check_name(robot.name + IDENTIFIED, f"robot name (+ {IDENTIFIED!r}, the identified "
+                     "problem's name)", source=robot.source, key="name")  # fmt: skip
     configurations = robot.configurations(points, seed)
     rng = np.random.default_rng(seed)
     experiments = []
@@ -306,7 +312,7 @@ def problem_text(
     if specs is not None:
         lines.append(f"# Specs copied from {specs}.")
     lines += [
-        f"name = {_toml_value(identification.robot + '-identified')}",
+        f"name = {_toml_value(identification.robot + IDENTIFIED)}",
         "description = "
         + _toml_value(f"Joint plants of {identification.robot} identified from step responses"),
     ]
