@@ -275,7 +275,7 @@ def check_name(
     Parameters
     ----------
     name
-        The name (anything else than a string is refused too).
+        The name (anything but a string is refused too).
     what
         What it names, for the message (e.g. ``"loop name"``).
     source, key
@@ -376,9 +376,8 @@ def remove_orphans(target: str | Path) -> list[Path]:
     removed = []
     with contextlib.suppress(OSError), os.scandir(target.parent) as entries:
         for entry in entries:
-            found = entry.name.startswith(prefix) and _TEMPORARY.fullmatch(
-                entry.name[len(prefix) :]
-            )
+            tail = entry.name[len(prefix) :] if entry.name.startswith(prefix) else ""
+            found = _TEMPORARY.fullmatch(tail)
             if found and _orphaned(Path(entry.path), found["host"], int(found["pid"])):
                 _remove(Path(entry.path))
                 removed.append(Path(entry.path))

@@ -40,10 +40,7 @@ def sweep(args: argparse.Namespace) -> int:
     if args.space == "show":
         if not args.study:
             raise SpecError("tuner sweep show needs the study name", expected="sweep show STUDY")
-        if args.out is None:  # the study's name is the default folder's name
-            files.check_name(args.study, "study name", key="STUDY")
-        out = args.out if args.out is not None else files.inside(RESULTS / "sweep", args.study)
-        storage = args.storage or study.default_storage(out)
+        storage = _show_storage(args)
         sys.stdout.write(report.summary(study.load_study(args.study, storage), storage))
         return EXIT_OK
     if args.study is not None:
@@ -68,6 +65,20 @@ def sweep(args: argparse.Namespace) -> int:
     trials.progress(f"{len(found.trials)} trial(s) in the study; this run took {seconds:.1f} s")
     sys.stdout.write(report.summary(found, storage))
     return EXIT_OK
+
+
+def _show_storage(args: argparse.Namespace) -> str:
+    """The storage ``tuner sweep show STUDY`` reads: ``--storage``, else the SQLite file in
+    ``--out``, else in ``results/sweep/STUDY`` (the study's name checked as a folder name)."""
+    from tuner.runs.sweep import study
+
+    if args.storage:
+        return args.storage
+    out = args.out
+    if out is None:
+        name = files.check_name(args.study, "study name", key="STUDY")
+        out = files.inside(RESULTS / "sweep", name)
+    return study.default_storage(out)
 
 
 def _report(name: str, storage: str, out: Path, command: str):
