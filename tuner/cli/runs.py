@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from tuner import api, files
-from tuner.cli.commands import command_line
+from tuner.cli.commands import RESULTS, command_line
 from tuner.cli.exits import EXIT_OK
 from tuner.errors import SpecError
 
@@ -19,7 +19,7 @@ def batch(args: argparse.Namespace) -> int:
     from tuner.runs import plans
 
     plan = plans.load(args.plan)
-    out = args.out if args.out is not None else Path("results") / "batch" / plan.name
+    out = args.out if args.out is not None else files.inside(RESULTS / "batch", plan.name)
     try:
         outcome = batches.run(
             plan, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
@@ -41,15 +41,14 @@ def sweep(args: argparse.Namespace) -> int:
     if args.space == "show":
         if not args.study:
             raise SpecError("tuner sweep show needs the study name", expected="sweep show STUDY")
-        out = args.out if args.out is not None else Path("results") / "sweep" / args.study
-        storage = args.storage or study.default_storage(out)
+        storage = _show_storage(args)
         sys.stdout.write(report.summary(study.load_study(args.study, storage), storage))
         return EXIT_OK
     if args.study is not None:
         raise SpecError("unexpected argument", expected="tuner sweep SPACE.toml", got=args.study)
     trials.check_trials(args.trials, args.timeout)
     chosen = space.load(args.space)
-    out = args.out if args.out is not None else Path("results") / "sweep" / chosen.name
+    out = args.out if args.out is not None else files.inside(RESULTS / "sweep", chosen.name)
     files.check_writable(out, "--out", folder=True)
     storage = args.storage or study.default_storage(out)
     command = command_line(args)
@@ -67,6 +66,20 @@ def sweep(args: argparse.Namespace) -> int:
     trials.progress(f"{len(found.trials)} trial(s) in the study; this run took {seconds:.1f} s")
     sys.stdout.write(report.summary(found, storage))
     return EXIT_OK
+
+
+def _show_storage(args: argparse.Namespace) -> str:
+    """The storage ``tuner sweep show STUDY`` reads: ``--storage``, else the SQLite file in
+    ``--out``, else in ``results/sweep/STUDY`` (the study's name checked as a folder name)."""
+    from tuner.runs.sweep import study
+
+    if args.storage:
+        return args.storage
+    out = args.out
+    if out is None:
+        name = files.check_name(args.study, "study name", key="STUDY")
+        out = files.inside(RESULTS / "sweep", name)
+    return study.default_storage(out)
 
 
 def _report(name: str, storage: str, out: Path, command: str):
