@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from tuner import settings
 from tuner.designs import Design, Status, load_design
 from tuner.errors import SpecError
 from tuner.lti.tf import TF
@@ -178,7 +179,10 @@ def test_message_form(tmp_path):
 
 # --- property: a record survives JSON ------------------------------------------------------------
 
-_finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False).filter(lambda c: c != 0.0)
+# Nonzero coefficients inside the design files' range (settings.COEFF_MIN_MAGNITUDE and up).
+_finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False).filter(
+    lambda c: abs(c) >= settings.COEFF_MIN_MAGNITUDE
+)
 _detail_values = st.one_of(st.integers(), st.text(max_size=5), st.booleans(), _finite)
 
 

@@ -12,13 +12,12 @@ read and a write. Each designer documents its details (``docs/methods.md``).
 from __future__ import annotations
 
 import enum
-import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tuner import files
+from tuner import files, settings
 from tuner.errors import SpecError
 from tuner.lti.tf import TF
 
@@ -130,6 +129,7 @@ class Design:
                 "missing key", source=source, key="controller", expected="{num: [...], den: [...]}"
             )
         controller = TF.from_dict(data["controller"], source=source, key="controller")
+        check_transfer(controller, source=source, key="controller")
         return cls(
             controller,
             _prefilter(data.get("prefilter"), source),
@@ -142,6 +142,37 @@ class Design:
             timings=_table(data, "timings", source) or {},
             details={k: v for k, v in data.items() if k not in RECORD_KEYS},
         )
+
+
+def check_transfer(tf: TF, *, source: str | None, key: str) -> None:
+    """Refuse a controller or prefilter beyond the limits of ``tuner.settings``: a numerator or
+    denominator degree above ``MAX_ORDER``, a nonzero coefficient outside
+    ``[COEFF_MIN_MAGNITUDE, COEFF_MAX_MAGNITUDE]`` (where products overflow or go subnormal).
+
+    Raises
+    ------
+    SpecError
+        Located at ``key`` (``controller.den``, ...), naming the limit.
+    """
+    for part, coeffs in (("num", tf.num), ("den", tf.den)):
+        where = f"{key}.{part}"
+        if len(coeffs) - 1 > settings.MAX_ORDER:
+            raise SpecError(
+                f"degree {len(coeffs) - 1}; at most {settings.MAX_ORDER} (settings.MAX_ORDER)",
+                source=source, key=where, expected=f"at most {settings.MAX_ORDER + 1} coefficients",
+            )  # fmt: skip
+        odd = next((c for c in coeffs if c != 0 and not _in_range(abs(c))), None)
+        if odd is not None:
+            raise SpecError(
+                "coefficient out of range (settings.COEFF_MIN_MAGNITUDE, COEFF_MAX_MAGNITUDE)",
+                source=source, key=where, got=odd,
+                expected=f"0 or a magnitude in [{settings.COEFF_MIN_MAGNITUDE:g}, "
+                f"{settings.COEFF_MAX_MAGNITUDE:g}]",
+            )  # fmt: skip
+
+
+def _in_range(magnitude: float) -> bool:
+    return settings.COEFF_MIN_MAGNITUDE <= magnitude <= settings.COEFF_MAX_MAGNITUDE
 
 
 def _status(value: object, source: str | None) -> Status:
@@ -158,6 +189,7 @@ def _prefilter(value: object, source: str | None) -> TF | None:
     if value is None:
         return None
     prefilter = TF.from_dict(value, source=source, key="prefilter")
+    check_transfer(prefilter, source=source, key="prefilter")
     if not prefilter.proper:
         raise SpecError(
             "the prefilter is improper", source=source, key="prefilter", got=prefilter.to_dict()
@@ -196,14 +228,5 @@ def load_design(path: str | Path) -> Design:
     SpecError
         If the file is missing, is not JSON, or does not hold a valid design.
     """
-    path = Path(path)
-    text = files.read_text(path, "design file")
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise SpecError(
-            f"not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})", source=str(path)
-        ) from None
-    except ValueError as exc:  # an integer too long to convert
-        raise SpecError(f"not valid JSON ({exc})", source=str(path)) from None
+    data = files.read_json(path, "design file")
     return Design.from_dict(data, source=str(path))

@@ -18,6 +18,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from tuner import settings
 from tuner.errors import SpecError
 
 
@@ -38,12 +39,91 @@ def read_text(path: str | Path, what: str) -> str:
 
 
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:
-    """The parsed TOML file ``path`` (see :func:`read_text`); SpecError if it is not TOML."""
+    """The parsed TOML file ``path`` (see :func:`read_text`), within :func:`check_limits`.
+
+    Raises
+    ------
+    SpecError
+        Naming the file, if it is not TOML, or is nested too deep or holds too large an integer.
+    """
     text = read_text(path, what)
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except ValueError as exc:  # TOMLDecodeError, or an integer too long to convert
         raise SpecError(f"not valid TOML ({exc})", source=str(path)) from None
+    except RecursionError:  # tomllib recurses into nested arrays and inline tables
+        raise _too_deep(path, None) from None
+    check_limits(data, source=str(path))
+    return data
+
+
+def read_json(path: str | Path, what: str) -> Any:
+    """The parsed JSON file ``path`` (see :func:`read_text`), within :func:`check_limits`.
+
+    Raises
+    ------
+    SpecError
+        Naming the file, if it is not JSON, or is nested too deep or holds too large an integer.
+    """
+    text = read_text(path, what)
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise SpecError(
+            f"not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})", source=str(path)
+        ) from None
+    except ValueError as exc:  # an integer too long to convert
+        raise SpecError(f"not valid JSON ({exc})", source=str(path)) from None
+    except RecursionError:  # json recurses into nested arrays and objects
+        raise _too_deep(path, None) from None
+    check_limits(data, source=str(path))
+    return data
+
+
+def check_limits(data: Any, *, source: str | None) -> None:
+    """Refuse parsed data nested deeper than ``settings.MAX_NESTING`` or holding an integer
+    beyond ``settings.MAX_INTEGER``, naming the key; walks with a stack, never recursing.
+
+    Raises
+    ------
+    SpecError
+        Located at the first offending key.
+    """
+    stack: list[tuple[Any, str, int]] = [(data, "", 0)]
+    while stack:
+        value, key, depth = stack.pop()
+        if isinstance(value, (dict, list)):
+            if depth >= settings.MAX_NESTING:
+                raise _too_deep(source, key or None)
+            items = value.items() if isinstance(value, dict) else enumerate(value)
+            for name, item in items:
+                inner = f"{key}[{name}]" if isinstance(value, list) else _dotted(key, str(name))
+                stack.append((item, inner, depth + 1))
+        elif _too_large(value):
+            digits = len(str(abs(value)))  # tomllib and json refuse more than 4300 digits
+            raise SpecError(
+                "integer too large", source=source, key=key or None,
+                expected=f"|n| <= {settings.MAX_INTEGER} (settings.MAX_INTEGER)",
+                got=f"an integer of {digits} digits",
+            )  # fmt: skip
+
+
+def _too_large(value: Any) -> bool:
+    return (
+        isinstance(value, int) and not isinstance(value, bool) and abs(value) > settings.MAX_INTEGER
+    )
+
+
+def _dotted(key: str, name: str) -> str:
+    return f"{key}.{name}" if key else name
+
+
+def _too_deep(source: str | Path | None, key: str | None) -> SpecError:
+    return SpecError(
+        f"nested deeper than {settings.MAX_NESTING} levels (settings.MAX_NESTING)",
+        source=None if source is None else str(source), key=key,
+        expected=f"tables and arrays nested at most {settings.MAX_NESTING} deep",
+    )  # fmt: skip
 
 
 def _umask() -> int:

@@ -18,6 +18,53 @@ EXPR_MAX_DEGREE = 40
 #: Relative size below which a leading coefficient counts as zero (degree drop).
 COEFF_ZERO_RTOL = 1e-12
 
+# --- Limits of input files (docs/problem-files.md, "Limits") --------------------------------------
+# Every file tuner reads is untrusted: each limit below bounds the work or the memory a small
+# file can ask for, is checked at load with an error that names it, and leaves the committed
+# problems, plans and designs (at most 2 uncertain parameters, plant order 16, 100 samples) far
+# inside. tests/test_limits.py runs each one at its maximum under a 2 GB address-space cap.
+#: Uncertain parameters per loop (fixed ones are free). The certificate checks every corner and
+#: every edge of the box: 2^k + k 2^(k-1) (EDGE_POINTS - 2) plants, 47,000 for k = 10 (about 8 s
+#: and 1 GB to verify), 226,000 for k = 12 (past a 2 GB cap).
+MAX_PARAMETERS = 10
+#: Degree of a plant's numerator and denominator (after the expression is expanded), and of a
+#: controller's or prefilter's (design files, reference designs). The step responses of the time
+#: specs cost about order^3 per plant: an order-24 controller on an order-24 plant verifies in
+#: seconds, where the audit's order 200 took 449 s (committed problems: plant order <= 16).
+MAX_ORDER = 24
+#: Random plant samples of a step scoring: ``[evaluate] samples``, ``bench --samples``, a plan's
+#: or a sweep space's ``samples`` (default 200, committed plans 50 and 100). Scoring is chunked
+#: (STEP_CHUNK), so this bounds time, not memory: about a minute at the limit.
+MAX_SAMPLES = 10_000
+#: Design frequencies a ``[qft] frequencies`` list may name (a QFT design uses about ten; each
+#: adds a template and its bounds to the NLP).
+MAX_FREQUENCIES = 200
+#: Rows a full parameter grid may have (points^k): above it, a grid takes fewer points per axis
+#: (never fewer than 2, the corners), so a figure's templates stay below a few hundred MB.
+MAX_GRID_ROWS = 100_000
+#: Real zeros, and real poles, of a lead-lag structure (each a variable of the QFT NLP; the
+#: audit's ``zeros = 1000000`` ran 48 s into a scipy traceback).
+MAX_LEAD_LAG = 12
+#: Nesting depth of a TOML or JSON file (tables and arrays; committed files reach 5). The parsers
+#: recurse: about 1000 levels overflow Python's stack.
+MAX_NESTING = 64
+#: Largest |integer| in a TOML or JSON file: TOML's own 64-bit range (tomllib takes any size; a
+#: 331-digit number overflows a float).
+MAX_INTEGER = 2**63 - 1
+#: Magnitude range of a nonzero controller or prefilter coefficient in a design file: squares
+#: stay inside double precision (1e308 to 5e-324), so products of coefficients neither overflow
+#: nor go subnormal.
+COEFF_MAX_MAGNITUDE = 1e150
+COEFF_MIN_MAGNITUDE = 1e-150
+#: At load, a plant's denominator must keep its degree over the box: checked at every corner for
+#: up to this many uncertain parameters; for more, at the nominal point, the 2k axis ends, a
+#: greedy descent over corners towards the leading coefficient's least magnitude and
+#: LOAD_CHECK_SAMPLES Latin-hypercube draws (bounded work, k^2 + 2k + 257 plants).
+LOAD_CORNER_PARAMETERS = 8
+LOAD_CHECK_SAMPLES = 256
+#: Seed of those draws.
+LOAD_CHECK_SEED = 31
+
 # --- Dead time -------------------------------------------------------------------------------
 #: Order of the Padé approximant that stands in for exp(-tau*s) in poles and step responses.
 PADE_ORDER = 8

@@ -17,7 +17,7 @@ from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
-from tuner import files
+from tuner import files, settings
 from tuner.errors import SpecError, UnknownKey
 
 
@@ -145,13 +145,18 @@ class Table:
             raise self.error(name, "wrong type", expected=f"a list of {size}numbers", got=value)
         return tuple(self.as_number(name, v) for v in value)
 
-    def integer(self, name: str, default: int | None = None, minimum: int = 0) -> int | None:
-        """An integer ``>= minimum``."""
+    def integer(
+        self, name: str, default: int | None = None, minimum: int = 0, limit: str | None = None
+    ) -> int | None:
+        """An integer ``>= minimum`` and, with ``limit`` (the name of a constant of
+        :mod:`tuner.settings`, e.g. ``"MAX_SAMPLES"``), at most that limit."""
         value = self.raw(name)
         if value is None:
             return default
         if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
             raise self.error(name, "wrong value", expected=f"an integer >= {minimum}", got=value)
+        if limit is not None:
+            check_limit(value, limit, source=self.source, key=self.key(name))
         return value
 
     def strings(self, name: str, required: bool = False) -> list[str]:
@@ -181,3 +186,15 @@ class Table:
             raise UnknownKey(
                 unknown[0], table=self.path, valid=self.read | self.valid, source=self.source
             )
+
+
+def check_limit(
+    value: int, limit: str, *, source: str | None, key: str | None, what: str = ""
+) -> None:
+    """Refuse ``value`` above ``settings.<limit>`` with a located error naming the limit, e.g.
+    ``loops.joint1.evaluate.samples: 20000; at most 10000 (settings.MAX_SAMPLES)``; ``what``
+    names the counted thing (``"uncertain parameters"``)."""
+    maximum = getattr(settings, limit)
+    if value > maximum:
+        counted = f"{value} {what}".strip()
+        raise SpecError(f"{counted}; at most {maximum} (settings.{limit})", source=source, key=key)

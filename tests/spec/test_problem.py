@@ -335,8 +335,8 @@ ERRORS = [
     (
         "huge integer in an interval",
         variant("K = [0.825, 0.975]", f"K = [0.825, {HUGE}]"),
-        "loops.joint1.parameters.K",
-        "non-finite number",
+        "loops.joint1.parameters.K[1]",
+        "integer too large",
     ),
     (
         "interval of strings",
@@ -416,7 +416,7 @@ ERRORS = [
         "plant a huge integer",
         variant(PLANT, f"plant = {HUGE}"),
         "loops.joint1.plant",
-        "non-finite number",
+        "integer too large",
     ),
     (
         "plant overflows in the box",

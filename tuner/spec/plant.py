@@ -144,9 +144,12 @@ class UncertainPlant:
         return self._from_unit(unit)
 
     def grid(self, points: int = settings.GRID_POINTS) -> Samples:
-        """A full grid with ``points`` values per uncertain axis (edges included)."""
+        """A full grid with ``points`` values per uncertain axis (edges included), or fewer
+        (never fewer than 2) where ``points^k`` would exceed ``settings.MAX_GRID_ROWS``."""
         _check_count("points", points, 1)
         k = len(self.uncertain)
+        while points > 2 and points**k > settings.MAX_GRID_ROWS:
+            points -= 1
         axis = np.linspace(0.0, 1.0, points) if points > 1 else np.array([0.5])
         unit = np.array(list(itertools.product(axis, repeat=k))).reshape(axis.size**k, k)
         return self._from_unit(unit)
@@ -220,9 +223,10 @@ def _check_count(name: str, value: int, minimum: int) -> None:
 def check_family(plant: UncertainPlant, *, source: str | None, key: str | None) -> None:
     """Reject plant families that no designer can use.
 
-    The checks run at the nominal point and the corners (where a degree drop or a sign change of a
-    coefficient would show): the plant must depend on s, be proper, keep its degree over the box,
-    and have a non-negative dead time that is either zero or positive everywhere.
+    The checks run at the points of :func:`checkpoints` (where a degree drop or a sign change of
+    a coefficient would show): the plant must depend on s, be proper, keep its degree over the
+    box, stay within ``settings.MAX_ORDER``, and have a non-negative dead time that is either
+    zero or positive everywhere.
     """
 
     def fail(reason: str, got: object = None) -> SpecError:
@@ -230,12 +234,15 @@ def check_family(plant: UncertainPlant, *, source: str | None, key: str | None) 
 
     if not plant.expression.has_s:
         raise fail("the plant is not a function of s", got=plant.expression.text)
-    checkpoints = plant.nominal_sample().concat(plant.corners())
     try:
+        checkpoints = checkpoints_of(plant)
         value = plant.evaluate(checkpoints)
     except SpecError as exc:
         raise exc.located(source=source, key=key) from None
     num, den = value.num, value.den
+    order = max(num.shape[1], den.shape[1]) - 1
+    if order > settings.MAX_ORDER:
+        raise fail(f"plant order {order}; at most {settings.MAX_ORDER} (settings.MAX_ORDER)")
     if num.shape[1] > den.shape[1]:
         raise fail(
             f"the plant is improper (numerator degree {num.shape[1] - 1} > denominator degree "
@@ -266,3 +273,49 @@ def check_family(plant: UncertainPlant, *, source: str | None, key: str | None) 
             "over the whole box (or fix it at 0)",
             got=checkpoints.point(int(np.argmin(delay))),
         )
+
+
+def checkpoints_of(plant: UncertainPlant) -> Samples:
+    """Where :func:`check_family` looks: the nominal point and every corner for up to
+    ``settings.LOAD_CORNER_PARAMETERS`` uncertain parameters; for more (2^k corners would be
+    unbounded work), the nominal point, the 2k ends of the axes through it, the corners a greedy
+    descent visits towards the least leading denominator coefficient (relative to its sign at
+    the nominal point), and ``settings.LOAD_CHECK_SAMPLES`` Latin-hypercube draws: at most
+    k^2 + 4k + LOAD_CHECK_SAMPLES + 1 plants."""
+    k = len(plant.uncertain)
+    if k <= settings.LOAD_CORNER_PARAMETERS:
+        return plant.nominal_sample().concat(plant.corners())
+    centre = _nominal_unit(plant)
+    ends = np.repeat(centre[None, :], 2 * k, axis=0)
+    ends[np.arange(2 * k), np.repeat(np.arange(k), 2)] = np.tile([0.0, 1.0], k)
+    draws = plant.latin_hypercube(settings.LOAD_CHECK_SAMPLES, settings.LOAD_CHECK_SEED)
+    return plant.nominal_sample().concat(
+        plant._from_unit(ends), _descent(plant, np.round(centre)), draws
+    )
+
+
+def _nominal_unit(plant: UncertainPlant) -> np.ndarray:
+    """The nominal point in the unit cube of the uncertain axes."""
+    nominal = dict(plant.nominal)
+    return np.array([(nominal[p.name] - p.low) / (p.high - p.low) for p in plant.uncertain])
+
+
+def _descent(plant: UncertainPlant, corner: np.ndarray) -> Samples:
+    """The corners visited from ``corner`` by flipping, while one lowers it, the one parameter
+    that lowers most the leading denominator coefficient (times its sign at the nominal point):
+    at most k steps of k + 2 plants each. Where the coefficient is multilinear in the parameters
+    (products of them, the usual case), its least value over the box is at a corner."""
+    k = corner.size
+    visited = [corner]
+    for _ in range(k):
+        flips = np.repeat(corner[None, :], k, axis=0)
+        flips[np.arange(k), np.arange(k)] = 1.0 - corner
+        batch = plant.nominal_sample().concat(plant._from_unit(np.vstack([corner, flips])))
+        lead = plant.evaluate(batch).den[:, 0]
+        score = np.sign(lead[0]) * lead[1:]
+        best = int(np.argmin(score[1:]))
+        if not score[1 + best] < score[0]:
+            break
+        corner = flips[best]
+        visited.append(corner)
+    return plant._from_unit(np.array(visited))

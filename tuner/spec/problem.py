@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from tuner import settings, toml
-from tuner.designs import Design
+from tuner.designs import Design, check_transfer
 from tuner.errors import SpecError, UnknownKey, UnsupportedProblem
 from tuner.lti.tf import TF
 from tuner.spec import expr as expr_mod
@@ -250,6 +250,9 @@ def _parameters(table: Table) -> tuple[Parameter, ...]:
             low = high = box.as_number(pname, value)
         result.append(Parameter(pname, low, high))
     box.finish()
+    uncertain = sum(not p.fixed for p in result)
+    toml.check_limit(uncertain, "MAX_PARAMETERS", source=box.source, key=box.path,
+                     what="uncertain parameters")  # fmt: skip
     return tuple(result)
 
 
@@ -336,6 +339,8 @@ def _qft_options(table: Table) -> QFTDefaults:
     if raw is not None:
         if not isinstance(raw, list) or not raw:
             raise table.error("frequencies", "wrong type", "a non-empty list of numbers", raw)
+        toml.check_limit(len(raw), "MAX_FREQUENCIES", source=table.source,
+                         key=table.key("frequencies"), what="frequencies")  # fmt: skip
         frequencies = tuple(sorted({table.as_number("frequencies", v, positive=True) for v in raw}))
     controller = None
     raw = table.raw("controller")
@@ -400,7 +405,7 @@ def _hinf(table: Table) -> HinfWeights:
 def _evaluate(table: Table) -> EvaluateSettings:
     table.expect(EVALUATE_KEYS)
     horizon = table.number("horizon", default=settings.DEFAULT_HORIZON, positive=True)
-    samples = table.integer("samples", settings.EVALUATE_RANDOM_SAMPLES)
+    samples = table.integer("samples", settings.EVALUATE_RANDOM_SAMPLES, limit="MAX_SAMPLES")
     seed = table.integer("seed", settings.EVALUATE_SEED)
     band = table.number("settling_band", default=settings.SETTLING_BAND, positive=True)
     if band >= 1:
@@ -464,6 +469,8 @@ def _transfer(table: Table, name: str, required: bool = False) -> TF | None:
     if expression is None:
         return None
     try:
-        return expression.tf()
+        tf = expression.tf()
     except SpecError as exc:
         raise exc.located(source=table.source, key=table.key(name)) from None
+    check_transfer(tf, source=table.source, key=table.key(name))
+    return tf

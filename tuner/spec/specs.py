@@ -132,8 +132,14 @@ class ControllerStructure:
                 "a lead-lag needs `1 <= poles` and `zeros <= poles` (a proper controller)",
                 got={"zeros": self.zeros, "poles": self.poles},
             )
-        if self.kind == "order" and not 1 <= self.order <= 99:
-            raise SpecError("`1 <= order <= 99` must hold", got=self.order)
+        for name, limit in (("zeros", "MAX_LEAD_LAG"), ("poles", "MAX_LEAD_LAG"),
+                            ("order", "MAX_ORDER")):  # fmt: skip
+            maximum = getattr(settings, limit)
+            if getattr(self, name) > maximum:
+                raise SpecError(f"{name} = {getattr(self, name)}; at most {maximum} "
+                                f"(settings.{limit})")  # fmt: skip
+        if self.kind == "order" and self.order < 1:
+            raise SpecError("`1 <= order` must hold", got=self.order)
         if self.filter is not None and not (math.isfinite(self.filter) and self.filter > 0):
             raise SpecError("`filter > 0` must hold", expected="a positive number", got=self.filter)
 
@@ -225,7 +231,7 @@ class Objective:
                 )
             try:
                 number = float(weight)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):  # OverflowError: an int beyond floats
                 number = math.nan
             if isinstance(weight, bool) or not (math.isfinite(number) and number >= 0):
                 raise SpecError(
