@@ -45,6 +45,9 @@ MAX_GRID_ROWS = 100_000
 #: Real zeros, and real poles, of a lead-lag structure (each a variable of the QFT NLP; the
 #: audit's ``zeros = 1000000`` ran 48 s into a scipy traceback).
 MAX_LEAD_LAG = 12
+#: Largest integer option of a designer other than a seed (starts, rounds, points, iterations:
+#: each counts work): 5 times the largest default, hinf-robust's 20,000-point stability grid.
+MAX_OPTION_COUNT = 100_000
 #: Nesting depth of a TOML or JSON file (tables and arrays; committed files reach 5). The parsers
 #: recurse: about 1000 levels overflow Python's stack.
 MAX_NESTING = 64

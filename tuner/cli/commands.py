@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from tuner import api, files, settings
+from tuner import api, files, settings, toml
 from tuner.cli.parser import method_flags
 from tuner.designers import DESIGNERS, designer
 from tuner.designs import Design, Status
@@ -234,6 +234,8 @@ def bench(args: argparse.Namespace) -> int:
         found = getattr(args, option)
         if found is not None and found < 0:
             raise SpecError(f"--{option} must be >= 0", got=found)
+    if args.samples is not None:
+        toml.check_limit(args.samples, "MAX_SAMPLES", source=None, key="--samples")
     methods = None
     if args.methods is not None:
         methods = [name.strip() for name in args.methods.split(",") if name.strip()]

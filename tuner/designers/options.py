@@ -22,6 +22,7 @@ from collections.abc import Callable, Mapping
 from typing import Any, Literal, Self
 
 from tuner.errors import SpecError, nearest
+from tuner.toml import check_limit
 
 
 def option(default: Any = dataclasses.MISSING, *, help: str, **metadata: Any) -> Any:
@@ -186,6 +187,9 @@ def _as(value: Any, hint: Any, source: str | None, key: str) -> Any:
     ok, converted = _scalar(value, hint, origin, args, source, key)
     if not ok:
         raise _mismatch(value, hint, source, key)
+    # Every integer option but a seed counts work (starts, rounds, points, iterations, order).
+    if hint is int and not key.endswith("seed"):
+        check_limit(converted, "MAX_OPTION_COUNT", source=source, key=key)
     return converted
 
 

@@ -175,7 +175,7 @@ def load(path: str | Path) -> Plan:
         methods = tuple(choose(top.strings("methods") or None))
     except SpecError as exc:
         raise top.error("methods", exc.detail, exc.expected, exc.got) from None
-    samples, seed = top.integer("samples"), top.integer("seed")
+    samples, seed = top.integer("samples", limit="MAX_SAMPLES"), top.integer("seed")
     loops = top.strings("loops")
     variants = grids(top.table("grid"), methods)
     top.finish()

@@ -311,7 +311,8 @@ def _descent(plant: UncertainPlant, corner: np.ndarray) -> Samples:
         flips = np.repeat(corner[None, :], k, axis=0)
         flips[np.arange(k), np.arange(k)] = 1.0 - corner
         batch = plant.nominal_sample().concat(plant._from_unit(np.vstack([corner, flips])))
-        lead = plant.evaluate(batch).den[:, 0]
+        # A denominator free of the parameters comes back as one row for the whole batch.
+        lead = np.broadcast_to(plant.evaluate(batch).den[:, 0], (len(batch),))
         score = np.sign(lead[0]) * lead[1:]
         best = int(np.argmin(score[1:]))
         if not score[1 + best] < score[0]:

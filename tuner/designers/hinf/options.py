@@ -7,6 +7,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from tuner import settings
 from tuner.designers.options import Options, TimeOptions, option, require
 from tuner.errors import SpecError
 
@@ -185,4 +186,5 @@ class HinfOptions(Options):
 
     def __post_init__(self) -> None:
         if self.order is not None:
-            require(self.order >= 0, "order >= 0", "order", self.order)
+            require(0 <= self.order <= settings.MAX_ORDER, f"0 <= order <= {settings.MAX_ORDER} "
+                    "(settings.MAX_ORDER)", "order", self.order)  # fmt: skip

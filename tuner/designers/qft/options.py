@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from tuner import settings
 from tuner.designers.options import Options, TimeOptions, option, require, unknown_structure
 from tuner.spec.specs import ControllerStructure, Objective
 
@@ -218,3 +219,7 @@ class QFTOptions(Options):
                 math.isfinite(w) and w > 0 for w in self.frequencies
             )
             require(good, "every frequency > 0", "frequencies", self.frequencies)
+            count = len(self.frequencies)
+            require(count <= settings.MAX_FREQUENCIES, f"{count} frequencies <= "
+                    f"{settings.MAX_FREQUENCIES} (settings.MAX_FREQUENCIES)", "frequencies",
+                    None)  # fmt: skip

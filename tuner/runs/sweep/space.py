@@ -146,7 +146,7 @@ def load(path: str | Path) -> Space:
         fixed=tuple((key, fixed.raw(key)) for key in fixed),
         objectives=_objectives(top.table("objectives", required=True)),
         params=_params(top.table("space", required=True)),
-        samples=top.integer("samples"),
+        samples=top.integer("samples", limit="MAX_SAMPLES"),
         seed=top.integer("seed"),
         sampler=sampler.choice("kind", SAMPLERS, "tpe"),
         sampler_seed=sampler.integer("seed", settings.SWEEP_SEED),
