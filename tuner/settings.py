@@ -28,10 +28,11 @@ COEFF_ZERO_RTOL = 1e-12
 #: and 1 GB to verify), 226,000 for k = 12 (past a 2 GB cap).
 MAX_PARAMETERS = 10
 #: Degree of a plant's numerator and denominator (after the expression is expanded), and of a
-#: controller's or prefilter's (design files, reference designs). The step responses of the time
-#: specs cost about order^3 per plant: an order-24 controller on an order-24 plant verifies in
-#: seconds, where the audit's order 200 took 449 s (committed problems: plant order <= 16).
-MAX_ORDER = 24
+#: controller's or prefilter's (design files, reference designs). The step responses of the
+#: [time] specs cost about (plant + controller order)^3 per plant: order 16 on order 16 verifies
+#: in 6 s, 24 on 24 in 18 to 36 s, the audit's order 200 took 449 s. The committed problems reach
+#: plant order 16, whose H∞ controllers have order 17 or 18.
+MAX_ORDER = 20
 #: Random plant samples of a step scoring: ``[evaluate] samples``, ``bench --samples``, a plan's
 #: or a sweep space's ``samples`` (default 200, committed plans 50 and 100). Scoring is chunked
 #: (STEP_CHUNK), so this bounds time, not memory: about a minute at the limit.
