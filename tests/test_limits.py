@@ -5,6 +5,7 @@ with exit code 2 and an error that names the file, the key and the limit."""
 from __future__ import annotations
 
 import json
+import re
 import resource
 import subprocess
 import sys
@@ -345,3 +346,19 @@ def test_designer_options_have_upper_limits(method, options, key):
     with pytest.raises(SpecError, match=r"settings\.MAX_") as info:
         designer(method).options(options)
     assert info.value.key == key
+
+
+def test_the_documented_limits_are_the_settings():
+    doc = Path(__file__).resolve().parent.parent / "docs" / "problem-files.md"
+    section = doc.read_text(encoding="utf-8").split("## Limits", 1)[1].split("\n## ", 1)[0]
+    rows = re.findall(r"^\| [^`|][^|]* \| (`[^|]+`) \| ([^|]+) \|", section, flags=re.MULTILINE)
+    named = set()
+    for names, values in rows:
+        for name, value in zip(re.findall(r"`(\w+)`", names), values.split(" / "), strict=True):
+            shown = value.strip().replace(",", "").replace("2^63 - 1", str(2**63 - 1))
+            number = int(shown) if shown.isdigit() else float(shown)
+            assert number == getattr(settings, name), name
+            named.add(name)
+    limits = {"MAX_PARAMETERS", "MAX_ORDER", "MAX_SAMPLES", "MAX_FREQUENCIES", "MAX_LEAD_LAG",
+              "MAX_NESTING", "MAX_INTEGER", "COEFF_MAX_MAGNITUDE", "MAX_OPTION_COUNT"}  # fmt: skip
+    assert limits <= named
