@@ -14,6 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import settings as settings_hypothesis
+from hypothesis import strategies as st
 
 from tuner import api, files, settings
 from tuner.designers import designer
@@ -362,3 +365,22 @@ def test_the_documented_limits_are_the_settings():
     limits = {"MAX_PARAMETERS", "MAX_ORDER", "MAX_SAMPLES", "MAX_FREQUENCIES", "MAX_LEAD_LAG",
               "MAX_NESTING", "MAX_INTEGER", "COEFF_MAX_MAGNITUDE", "MAX_OPTION_COUNT"}  # fmt: skip
     assert limits <= named
+
+
+@given(st.integers(min_value=-(2**70), max_value=2**70))
+@settings_hypothesis(max_examples=50, deadline=None)
+def test_an_integer_reads_exactly_when_it_is_within_the_limit(tmp_path_factory, n):
+    path = tmp_path_factory.mktemp("n") / "n.toml"
+    path.write_text(f"n = {n}\n")
+    if abs(n) <= settings.MAX_INTEGER:
+        assert files.read_toml(path, "file") == {"n": n}
+    else:
+        with pytest.raises(SpecError, match=r"settings\.MAX_INTEGER"):
+            files.read_toml(path, "file")
+
+
+def test_a_huge_objective_weight_from_python_is_an_error_not_an_overflow():
+    loop = {"plant": "1/(s + 1)", "qft": {"stability": 1.3, "objective": {"hf-gain": 10**331}}}
+    with pytest.raises(SpecError, match="objective weight") as info:
+        api.load({"name": "p", "loops": {"a": loop}})
+    assert info.value.key == "loops.a.qft.objective"
