@@ -22,8 +22,10 @@ from tuner import api, files, settings
 from tuner.designers import designer
 from tuner.designs import load_design
 from tuner.errors import SpecError
+from tuner.runs import plans
+from tuner.runs.sweep import space as sweep_space
 from tuner.spec.expr import parse
-from tuner.spec.plant import Parameter, UncertainPlant, check_family
+from tuner.spec.plant import Parameter, UncertainPlant, check_family, checkpoints_of
 
 #: The cap of every run at a limit (the issue's: 2 GB), and a time bound far above the measured
 #: times (3 to 19 s on the shared 2-core machine) so that load cannot make the test flaky.
@@ -384,3 +386,24 @@ def test_a_huge_objective_weight_from_python_is_an_error_not_an_overflow():
     with pytest.raises(SpecError, match="objective weight") as info:
         api.load({"name": "p", "loops": {"a": loop}})
     assert info.value.key == "loops.a.qft.objective"
+
+
+def test_plan_and_space_samples_have_the_limit(tmp_path):
+    root = Path(__file__).resolve().parent.parent / "problems"
+    plan = (root / "plans" / "manipulator-batch.toml").read_text(encoding="utf-8")
+    space = (root / "plans" / "manipulator-sweep.toml").read_text(encoding="utf-8")
+    past_limit = f"samples = {settings.MAX_SAMPLES + 1}"
+    for name, text, read in (("plan", plan, plans.load), ("space", space, sweep_space.load)):
+        path = tmp_path / f"{name}.toml"
+        text = re.sub(r"^samples = \d+", past_limit, text.replace("../", f"{root}/"), flags=re.M)
+        path.write_text(text)
+        with pytest.raises(SpecError, match=r"settings\.MAX_SAMPLES") as info:
+            read(path)
+        assert info.value.key == "samples"
+
+
+@pytest.mark.parametrize("count", [settings.LOAD_CORNER_PARAMETERS + 1, 16, 24])
+def test_the_load_checkpoints_grow_linearly(count):
+    found = checkpoints_of(gains(count))
+    assert len(found) <= 3 * count + 2 + settings.LOAD_CHECK_SAMPLES
+    assert np.all(gains(count).contains(found))

@@ -63,7 +63,8 @@ COEFF_MIN_MAGNITUDE = 1e-150
 #: At load, a plant's denominator must keep its degree over the box: checked at every corner for
 #: up to this many uncertain parameters; for more, at the nominal point, the 2k axis ends, a
 #: greedy descent over corners towards the leading coefficient's least magnitude and
-#: LOAD_CHECK_SAMPLES Latin-hypercube draws (bounded work, k^2 + 2k + 257 plants).
+#: LOAD_CHECK_SAMPLES Latin-hypercube draws (at most k^2 + 5k + 258 plants evaluated: 594 for
+#: k = 16, where the corners were 65,536).
 LOAD_CORNER_PARAMETERS = 8
 LOAD_CHECK_SAMPLES = 256
 #: Seed of those draws.

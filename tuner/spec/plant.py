@@ -281,7 +281,7 @@ def checkpoints_of(plant: UncertainPlant) -> Samples:
     unbounded work), the nominal point, the 2k ends of the axes through it, the corners a greedy
     descent visits towards the least leading denominator coefficient (relative to its sign at
     the nominal point), and ``settings.LOAD_CHECK_SAMPLES`` Latin-hypercube draws: at most
-    k^2 + 4k + LOAD_CHECK_SAMPLES + 1 plants."""
+    3k + 2 + LOAD_CHECK_SAMPLES points, after k^2 + 2k plants evaluated by the descent."""
     k = len(plant.uncertain)
     if k <= settings.LOAD_CORNER_PARAMETERS:
         return plant.nominal_sample().concat(plant.corners())
