@@ -343,7 +343,8 @@ def test_grids_stay_within_their_row_limit():
 @pytest.mark.parametrize(
     ("method", "options", "key"),
     [
-        ("qft", {"starts": settings.MAX_OPTION_COUNT + 1}, "options.starts"),
+        ("qft", {"starts": settings.MAX_STARTS + 1}, "options.starts"),
+        ("qft", {"rounds": settings.MAX_OPTION_COUNT + 1}, "options.rounds"),
         ("hinf", {"order": settings.MAX_ORDER + 1}, "options.order"),
     ],
 )
@@ -365,7 +366,8 @@ def test_the_documented_limits_are_the_settings():
             assert number == getattr(settings, name), name
             named.add(name)
     limits = {"MAX_PARAMETERS", "MAX_ORDER", "MAX_SAMPLES", "MAX_FREQUENCIES", "MAX_LEAD_LAG",
-              "MAX_NESTING", "MAX_INTEGER", "COEFF_MAX_MAGNITUDE", "MAX_OPTION_COUNT"}  # fmt: skip
+              "MAX_NESTING", "MAX_INTEGER", "COEFF_MAX_MAGNITUDE", "MAX_OPTION_COUNT",
+              "MAX_STARTS"}  # fmt: skip
     assert limits <= named
 
 

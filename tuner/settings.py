@@ -49,6 +49,9 @@ MAX_LEAD_LAG = 12
 #: Largest integer option of a designer other than a seed (starts, rounds, points, iterations:
 #: each counts work): 5 times the largest default, hinf-robust's 20,000-point stability grid.
 MAX_OPTION_COUNT = 100_000
+#: Local solves of the QFT designer's multi-start (default 8): each is an NLP solve of up to a
+#: few seconds, so a thousand already asks for most of an hour.
+MAX_STARTS = 1000
 #: Nesting depth of a TOML or JSON file (tables and arrays; committed files reach 5). The parsers
 #: recurse: about 1000 levels overflow Python's stack.
 MAX_NESTING = 64

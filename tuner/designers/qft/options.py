@@ -210,6 +210,8 @@ class QFTOptions(Options):
             raise unknown_structure(self.controller.kind, "qft", STRUCTURES)
         for name in ("starts", "rounds"):
             require(getattr(self, name) >= 1, f"{name} >= 1", name, getattr(self, name))
+        require(self.starts <= settings.MAX_STARTS, f"starts <= {settings.MAX_STARTS} "
+                "(settings.MAX_STARTS)", "starts", self.starts)  # fmt: skip
         if self.effort_bound is not None:
             require(self.effort_bound > 0, "effort_bound > 0", "effort_bound", self.effort_bound)
         for name, (low, high) in self.limits.items():
