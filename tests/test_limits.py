@@ -28,7 +28,7 @@ from tuner.spec.expr import parse
 from tuner.spec.plant import Parameter, UncertainPlant, check_family, checkpoints_of
 
 #: The cap of every run at a limit (the issue's: 2 GB), and a time bound far above the measured
-#: times (3 to 19 s on the shared 2-core machine) so that load cannot make the test flaky.
+#: times (2 to 17 s on the shared 2-core machine) so that load cannot make the test flaky.
 MEMORY_CAP = 2 << 30
 SECONDS = 150.0
 
@@ -52,15 +52,15 @@ def lag_chain(order: int) -> str:
     return "*".join(f"(s/{p:.6g} + 1)" for p in np.logspace(0, 2, order))
 
 
-def box_loop(parameters: int, **given: str) -> str:
-    """A loop ``box`` over ``parameters`` uncertain gains, with the given extra lines."""
+def box_loop(parameters: int, name: str = "box", **given: str) -> str:
+    """A loop ``name`` over ``parameters`` uncertain gains, with the given extra lines."""
     names = [f"a{i}" for i in range(parameters)]
     lines = {
         "plant": f'"{"*".join(names)}/(s*(0.1*s + 1))"',
         "parameters": "{ " + ", ".join(f"{n} = [0.9, 1.1]" for n in names) + " }",
         **given,
     }
-    return "[loops.box]\n" + "".join(f"{k} = {v}\n" for k, v in lines.items())
+    return f"[loops.{name}]\n" + "".join(f"{k} = {v}\n" for k, v in lines.items())
 
 
 def at_maximum() -> str:
@@ -77,6 +77,8 @@ def at_maximum() -> str:
         + f"[loops.box.evaluate]\nsamples = {settings.MAX_SAMPLES}\n"
         + f"seed = {settings.MAX_INTEGER}\n"
         + '[loops.box.reference.r]\ncontroller = "2*(s + 1)/(s/50 + 1)"\n'
+        + box_loop(settings.MAX_PARAMETERS, "design")
+        + "[loops.design.qft]\nstability = 1.3\n"
         + f'[loops.order]\nplant = "K/({lag_chain(settings.MAX_ORDER)})"\n'
         + "parameters = { K = [0.5, 1.0] }\n[loops.order.qft]\nstability = 1.3\n"
         + f'[loops.order.reference.r]\ncontroller = "0.2*{reference}"\n'
@@ -106,13 +108,22 @@ def folder(tmp_path_factory) -> Path:
     "args",
     [
         ("check", "{problem}"),
-        # Verification of the MAX_PARAMETERS box: 2^10 corners and 46,000 edge points.
+        # Verification of the MAX_PARAMETERS box: 2^8 corners and 9,200 edge points.
         ("verify", "{problem}", "--loop", "box", "--design", "r"),
         ("verify", "{problem}", "--loop", "order", "--design", "r"),
         ("verify", "{problem}", "--loop", "order", "--design", "{design}"),
         ("evaluate", "{problem}", "--loop", "pid", "--design", "r"),
+        # The QFT designer's templates and constraints over every corner and edge of the box.
+        ("design", "{problem}", "--loop", "design", "--starts", "1"),
     ],
-    ids=["check", "verify-parameters", "verify-orders", "verify-design-file", "evaluate-samples"],
+    ids=[
+        "check",
+        "verify-parameters",
+        "verify-orders",
+        "verify-design-file",
+        "evaluate-samples",
+        "design-parameters",
+    ],
 )
 def test_every_limit_at_its_maximum_runs_in_bounded_memory_and_time(folder, args):
     problem = folder / "limits.toml"
@@ -272,7 +283,8 @@ def test_integer_at_the_limit_reads_and_one_past_does_not(tmp_path):
     [
         (
             ("check", "{problem}"),
-            "loops.box.parameters: 11 uncertain parameters; at most 10 (settings.MAX_PARAMETERS)",
+            f"loops.box.parameters: {settings.MAX_PARAMETERS + 1} uncertain parameters; at most "
+            f"{settings.MAX_PARAMETERS} (settings.MAX_PARAMETERS)",
         ),
         (
             (
@@ -283,11 +295,13 @@ def test_integer_at_the_limit_reads_and_one_past_does_not(tmp_path):
                 "--out",
                 "{out}",
             ),
-            "--samples: 10001; at most 10000 (settings.MAX_SAMPLES)",
+            f"--samples: {settings.MAX_SAMPLES + 1}; at most {settings.MAX_SAMPLES} "
+            "(settings.MAX_SAMPLES)",
         ),
         (
             ("verify", "problems/manipulator.toml", "--loop", "joint1", "--design", "{design}"),
-            "controller.num: degree 21; at most 20 (settings.MAX_ORDER)",
+            f"controller.num: degree {settings.MAX_ORDER + 1}; at most {settings.MAX_ORDER} "
+            "(settings.MAX_ORDER)",
         ),
     ],
     ids=["parameters", "bench-samples", "design-order"],

@@ -24,9 +24,11 @@ COEFF_ZERO_RTOL = 1e-12
 # problems, plans and designs (at most 2 uncertain parameters, plant order 16, 100 samples) far
 # inside. tests/test_limits.py runs each one at its maximum under a 2 GB address-space cap.
 #: Uncertain parameters per loop (fixed ones are free). The certificate checks every corner and
-#: every edge of the box: 2^k + k 2^(k-1) (EDGE_POINTS - 2) plants, 47,000 for k = 10 (about 8 s
-#: and 1 GB to verify), 226,000 for k = 12 (past a 2 GB cap).
-MAX_PARAMETERS = 10
+#: every edge of the box, 2^k + k 2^(k-1) (EDGE_POINTS - 2) plants, and the QFT designer every
+#: corner and edge too: for k = 8, 9,500 plants, verified in 3 s and 0.3 GB, designed in 23 s
+#: within 2 GB; for k = 10, 47,000 plants (8 s, 1 GB to verify), and the QFT designer's
+#: constraints no longer fit in 2 GB.
+MAX_PARAMETERS = 8
 #: Degree of a plant's numerator and denominator (after the expression is expanded), and of a
 #: controller's or prefilter's (design files, reference designs). The step responses of the
 #: [time] specs cost about (plant + controller order)^3 per plant: order 16 on order 16 verifies
@@ -64,8 +66,9 @@ MAX_INTEGER = 2**63 - 1
 COEFF_MAX_MAGNITUDE = 1e150
 COEFF_MIN_MAGNITUDE = 1e-150
 #: At load, a plant's denominator must keep its degree over the box: checked at every corner for
-#: up to this many uncertain parameters; for more, at the nominal point, the 2k axis ends, a
-#: greedy descent over corners towards the leading coefficient's least magnitude and
+#: up to this many uncertain parameters (every problem file, as long as MAX_PARAMETERS is not
+#: raised above it); for more (a family checked from code), at the nominal point, the 2k axis
+#: ends, a greedy descent over corners towards the leading coefficient's least magnitude and
 #: LOAD_CHECK_SAMPLES Latin-hypercube draws (at most k^2 + 5k + 258 plants evaluated: 594 for
 #: k = 16, where the corners were 65,536).
 LOAD_CORNER_PARAMETERS = 8
