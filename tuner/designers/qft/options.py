@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from tuner import settings
 from tuner.designers.options import Options, TimeOptions, option, require, unknown_structure
 from tuner.spec.specs import ControllerStructure, Objective
 
@@ -209,6 +210,8 @@ class QFTOptions(Options):
             raise unknown_structure(self.controller.kind, "qft", STRUCTURES)
         for name in ("starts", "rounds"):
             require(getattr(self, name) >= 1, f"{name} >= 1", name, getattr(self, name))
+        require(self.starts <= settings.MAX_STARTS, f"starts <= {settings.MAX_STARTS} "
+                "(settings.MAX_STARTS)", "starts", self.starts)  # fmt: skip
         if self.effort_bound is not None:
             require(self.effort_bound > 0, "effort_bound > 0", "effort_bound", self.effort_bound)
         for name, (low, high) in self.limits.items():
@@ -218,3 +221,7 @@ class QFTOptions(Options):
                 math.isfinite(w) and w > 0 for w in self.frequencies
             )
             require(good, "every frequency > 0", "frequencies", self.frequencies)
+            count = len(self.frequencies)
+            require(count <= settings.MAX_FREQUENCIES, f"{count} frequencies <= "
+                    f"{settings.MAX_FREQUENCIES} (settings.MAX_FREQUENCIES)", "frequencies",
+                    None)  # fmt: skip
