@@ -27,7 +27,7 @@ PACKAGE = ROOT / "tuner"
 
 #: Layers, lowest first: a module may import tuner modules of its own layer or lower ones.
 LAYERS = (
-    ("tuner", "tuner.errors", "tuner.settings", "tuner.files", "tuner.toml"),
+    ("tuner", "tuner.errors", "tuner.settings", "tuner.names", "tuner.files", "tuner.toml"),
     ("tuner.lti",),
     ("tuner.designs",),
     ("tuner.spec",),

@@ -19,7 +19,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from tuner import files, settings
+from tuner import files, names, settings
 from tuner.errors import SpecError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -197,14 +197,14 @@ NAME_CHARACTERS = "aZ09_-./\\ ｋé\x00:"
 @given(st.text(alphabet=NAME_CHARACTERS, max_size=12))
 def test_an_accepted_name_is_one_plain_visible_component_of_the_folder(name):
     try:
-        files.check_name(name, "loop name", source="p.toml", key=f"loops.{name}")
+        names.check_name(name, "loop name", source="p.toml", key=f"loops.{name}")
     except SpecError as exc:
         assert exc.source == "p.toml" and exc.key == f"loops.{name}"
         assert "invalid loop name" in str(exc)
         return
     folder = Path("/srv/out")
     assert Path(name).parts == (name,) and not name.startswith(".")
-    assert files.inside(folder, name).parent == folder
+    assert names.inside(folder, name).parent == folder
     assert unicodedata.normalize("NFKC", name) == name and name.isascii()
     assert ".." not in name and not name.endswith(".")
 
@@ -227,19 +227,19 @@ def test_an_accepted_name_is_one_plain_visible_component_of_the_folder(name):
 )
 def test_check_name_says_why_a_name_is_refused(name, says):
     with pytest.raises(SpecError, match=re.escape(says)) as caught:
-        files.check_name(name, "plan name", source="plan.toml", key="name")
+        names.check_name(name, "plan name", source="plan.toml", key="name")
     assert str(caught.value).startswith("plan.toml: name: invalid plan name")
 
 
 @pytest.mark.parametrize("name", ["joint1", "manipulator-limited", "a.b", "con", "x" * 100, "-x"])
 def test_check_name_accepts_plain_names(name):
-    assert files.check_name(name, "loop name") == name
+    assert names.check_name(name, "loop name") == name
 
 
 @pytest.mark.parametrize("parts", [("..", "x"), ("/elsewhere",), ("a", "..", ".."), (".",), ()])
 def test_inside_refuses_a_path_that_leaves_its_folder(tmp_path, parts):
     with pytest.raises(SpecError, match="would write outside its output folder"):
-        files.inside(tmp_path / "out", *parts)
+        names.inside(tmp_path / "out", *parts)
 
 
 def test_inside_follows_links_on_the_way_but_not_the_last_one(tmp_path):
@@ -247,10 +247,10 @@ def test_inside_follows_links_on_the_way_but_not_the_last_one(tmp_path):
     (tmp_path / "elsewhere").mkdir()
     (tmp_path / "out" / "link").symlink_to(tmp_path / "elsewhere")
     with pytest.raises(SpecError, match="outside"):
-        files.inside(tmp_path / "out", "link", "a.json")
+        names.inside(tmp_path / "out", "link", "a.json")
     # A file written at the link replaces the link (os.replace), not what it points to.
-    assert files.inside(tmp_path / "out", "link") == tmp_path / "out" / "link"
-    assert files.inside(tmp_path / "out", "sub", "a.json") == tmp_path / "out" / "sub" / "a.json"
+    assert names.inside(tmp_path / "out", "link") == tmp_path / "out" / "link"
+    assert names.inside(tmp_path / "out", "sub", "a.json") == tmp_path / "out" / "sub" / "a.json"
 
 
 # --- Temporaries left by a killed writer -------------------------------------------------------

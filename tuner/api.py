@@ -33,7 +33,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from tuner import API, files
+from tuner import API, names
 from tuner.certificate import Certificate, Scope  # noqa: F401 (API names)
 from tuner.certificate import verify as certify
 from tuner.designers import designer
@@ -392,7 +392,7 @@ def robot_figures(validation: Any, folder: str | Path, *, robot: str) -> list[Pa
     folder = Path(folder)
     return [
         drawn.write_robot_figure(
-            case, files.inside(folder, f"{case.scenario.name}.png"), robot=robot
+            case, names.inside(folder, f"{case.scenario.name}.png"), robot=robot
         )
         for case in validation.cases
     ]

@@ -17,7 +17,7 @@ from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
-from tuner import files, settings
+from tuner import files, names, settings
 from tuner.errors import SpecError, UnknownKey
 
 
@@ -172,11 +172,11 @@ class Table:
 
     def name(self, name: str, what: str, *, stem: str | None = None) -> str:
         """A string that becomes a file or folder name (``what``, e.g. "plan name"), checked by
-        :func:`tuner.files.check_name`; required unless the file's ``stem`` stands in for it."""
+        :func:`tuner.names.check_name`; required unless the file's ``stem`` stands in for it."""
         value = self.string(name, required=stem is None, default=stem or "")
         if not self.has(name):
             what = f"{what} (the file's name, as it sets no {name!r})"
-        return files.check_name(value, what, source=self.source, key=self.key(name))
+        return names.check_name(value, what, source=self.source, key=self.key(name))
 
     def expect(self, valid: Iterable[str]) -> None:
         """Declare every key the table takes, and reject any other now: a misspelt key is

@@ -258,7 +258,7 @@ def test_files_nested_too_deep_are_bad_input_naming_the_file(capsys, folder, com
     }.get(command, [str(path)])
     code, _, err = run(capsys, command, *argv)
     assert code == EXIT_BAD_INPUT, err
-    assert f"{path}" in err and "too deeply nested or too large to parse" in err
+    assert f"{path}" in err and "nested deeper than 64 levels (settings.MAX_NESTING)" in err
     assert "Traceback" not in err
 
 

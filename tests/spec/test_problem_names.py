@@ -1,5 +1,5 @@
 """The names of a problem file: the problem's and its loops' names become file and folder names
-(checked by :func:`tuner.files.check_name`, located); a parameter name that Unicode normalisation
+(checked by :func:`tuner.names.check_name`, located); a parameter name that Unicode normalisation
 changes is refused, since Python reads it normalised in an expression and it could never be used
 (the issue's audit: a full-width ``ｋ`` was accepted)."""
 

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from tuner import api, files, settings, toml
+from tuner import api, files, names, settings, toml
 from tuner.cli.exits import EXIT_FAILED, EXIT_OK
 from tuner.cli.parser import method_flags
 from tuner.designers import DESIGNERS, designer
@@ -95,8 +95,8 @@ def design(args: argparse.Namespace) -> int:
     in its designer's scope (``--require scope``, the default) or, with ``--require all``,
     against every spec of its loop."""
     problem = api.load(args.problem).with_error(args.error)
-    names = list(problem.loops) if args.loop == ["all"] else args.loop
-    loops = [problem.loop(name) for name in names]
+    loop_names = list(problem.loops) if args.loop == ["all"] else args.loop
+    loops = [problem.loop(name) for name in loop_names]
     method = designer(args.method)
     options = method.options(design_options(args)).to_dict()  # checked before anything runs
     as_file = _check_design_outputs(args, len(loops))
@@ -111,7 +111,7 @@ def design(args: argparse.Namespace) -> int:
         if args.compare:
             comparisons += api.compare(loop, record)
         if args.plot is not None:
-            folder = files.inside(args.plot, loop.name) if len(loops) > 1 else args.plot
+            folder = names.inside(args.plot, loop.name) if len(loops) > 1 else args.plot
             written = api.figures(loop, record, folder)
             note(f"wrote {len(written)} figure(s) into {folder}")
         if not args.json:
@@ -189,7 +189,7 @@ def _write_designs(
         note(f"wrote {out}")
         return
     for document in documents:
-        files.write_text(files.inside(out, f"{document['loop']}.json"), files.dumps(document))
+        files.write_text(names.inside(out, f"{document['loop']}.json"), files.dumps(document))
     if comparisons:
         files.write_text(out / "comparison.json", files.dumps(comparisons))
         methods = " and ".join(sorted({d["method"] for d in documents}))
@@ -242,7 +242,7 @@ def bench(args: argparse.Namespace) -> int:
     methods = None
     if args.methods is not None:
         methods = [name.strip() for name in args.methods.split(",") if name.strip()]
-    out = args.out if args.out is not None else files.inside(RESULTS, problem.name)
+    out = args.out if args.out is not None else names.inside(RESULTS, problem.name)
     files.check_replaceable(out, "--out", marker=output.MANIFEST, allowed=(PARTIAL,))
     robot = api.load_robot(args.robot) if args.robot is not None else None
     log = progress("bench")

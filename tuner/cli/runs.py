@@ -7,7 +7,7 @@ import contextlib
 import sys
 from pathlib import Path
 
-from tuner import api, files
+from tuner import api, files, names
 from tuner.cli.commands import RESULTS, command_line
 from tuner.cli.exits import EXIT_OK
 from tuner.errors import SpecError
@@ -19,7 +19,7 @@ def batch(args: argparse.Namespace) -> int:
     from tuner.runs import plans
 
     plan = plans.load(args.plan)
-    out = args.out if args.out is not None else files.inside(RESULTS / "batch", plan.name)
+    out = args.out if args.out is not None else names.inside(RESULTS / "batch", plan.name)
     try:
         outcome = batches.run(
             plan, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
@@ -48,7 +48,7 @@ def sweep(args: argparse.Namespace) -> int:
         raise SpecError("unexpected argument", expected="tuner sweep SPACE.toml", got=args.study)
     trials.check_trials(args.trials, args.timeout)
     chosen = space.load(args.space)
-    out = args.out if args.out is not None else files.inside(RESULTS / "sweep", chosen.name)
+    out = args.out if args.out is not None else names.inside(RESULTS / "sweep", chosen.name)
     files.check_writable(out, "--out", folder=True)
     storage = args.storage or study.default_storage(out)
     command = command_line(args)
@@ -77,8 +77,8 @@ def _show_storage(args: argparse.Namespace) -> str:
         return args.storage
     out = args.out
     if out is None:
-        name = files.check_name(args.study, "study name", key="STUDY")
-        out = files.inside(RESULTS / "sweep", name)
+        name = names.check_name(args.study, "study name", key="STUDY")
+        out = names.inside(RESULTS / "sweep", name)
     return study.default_storage(out)
 
 

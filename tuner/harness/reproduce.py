@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tuner import files, toml
+from tuner import names, toml
 from tuner.certificate import verify
 from tuner.errors import SpecError
 from tuner.scoring.family import score
@@ -64,8 +64,8 @@ def resolve(name: str) -> Path:
     path = Path(name)
     if path.suffix == ".toml" or path.exists():
         return path
-    files.check_name(name, "reproduction name (not a .toml file)", key="NAME")
-    candidate = files.inside(REPRODUCTIONS, f"{name}.toml")
+    names.check_name(name, "reproduction name (not a .toml file)", key="NAME")
+    candidate = names.inside(REPRODUCTIONS, f"{name}.toml")
     if not candidate.exists():
         known = (
             sorted(p.stem for p in REPRODUCTIONS.glob("*.toml")) if REPRODUCTIONS.is_dir() else []

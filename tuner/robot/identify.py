@@ -25,7 +25,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares
 
-from tuner import files, settings
+from tuner import files, names, settings
 from tuner.errors import SpecError
 from tuner.robot.model import Robot
 from tuner.spec import problem as problem_mod
@@ -223,7 +223,7 @@ def identify(
     if not (math.isfinite(pad) and 0 <= pad < 1):
         raise SpecError("wrong interval pad", expected="a fraction in [0, 1)", got=pad)
     # The identified problem is named after the robot: its name must be a name too (short enough).
-    files.check_name(robot.name + IDENTIFIED, f"robot name (+ {IDENTIFIED!r}, the identified "
+    names.check_name(robot.name + IDENTIFIED, f"robot name (+ {IDENTIFIED!r}, the identified "
                      "problem's name)", source=robot.source, key="name")  # fmt: skip
     configurations = robot.configurations(points, seed)
     rng = np.random.default_rng(seed)

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from tuner import files, settings, toml
+from tuner import names, settings, toml
 from tuner.designs import Design, check_transfer
 from tuner.errors import SpecError, UnknownKey, UnsupportedProblem
 from tuner.lti.tf import TF
@@ -164,7 +164,7 @@ def from_dict(data: Mapping[str, Any], *, source: str = "<api>") -> Problem:
     if not loops_table.keys():
         raise SpecError("a problem needs at least one loop", source=source, key="loops")
     for key in loops_table:
-        files.check_name(key, "loop name", source=source, key=loops_table.key(key))
+        names.check_name(key, "loop name", source=source, key=loops_table.key(key))
     loops = {key: _loop(key, loops_table.table(key, required=True)) for key in loops_table}
     top.finish()
     return Problem(name=name, loops=loops, description=description, source=source)
@@ -228,7 +228,7 @@ def _parameters(table: Table) -> tuple[Parameter, ...]:
     result = []
     for pname in box:
         # Python reads a full-width `ｋ` in an expression as `k`: such a name could never be used.
-        files.check_normalised(pname, "parameter name", source=box.source, key=box.key(pname))
+        names.check_normalised(pname, "parameter name", source=box.source, key=box.key(pname))
         if not expr_mod.check_parameter_name(pname):
             raise box.error(
                 pname,

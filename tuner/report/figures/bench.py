@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tuner import files
+from tuner import names
 from tuner.report.figures import loops
 from tuner.report.figures.base import colours, figure, save
 from tuner.report.figures.data import VERDICTS, BenchData, MethodStepsData, SummaryData
@@ -39,11 +39,11 @@ def benchmark(data: BenchData, folder: str | Path) -> list[Path]:
     folder = Path(folder)
     written = []
     for name, steps in data.steps.items():  # loop names (checked at load, and joined inside)
-        written.append(method_steps(steps, files.inside(folder, f"steps_{name}.png")))
+        written.append(method_steps(steps, names.inside(folder, f"steps_{name}.png")))
         if name in data.bode:
-            written.append(loops.bode(data.bode[name], files.inside(folder, f"bode_{name}.png")))
+            written.append(loops.bode(data.bode[name], names.inside(folder, f"bode_{name}.png")))
         if name in data.nyquist:
-            path = files.inside(folder, f"nyquist_{name}.png")
+            path = names.inside(folder, f"nyquist_{name}.png")
             written.append(loops.nyquist(data.nyquist[name], path))
     return [*written, summary(data.summary, folder / SUMMARY)]
 
