@@ -132,6 +132,13 @@ class UnknownKey(SpecError):
         return UnknownKey(self.name, table=table, valid=self.valid, source=self.source or source)
 
 
+class ExecutorLost(TunerError):
+    """The processes running a batch's tasks or a sweep's trials were lost mid-run (a Dask
+    scheduler gone, a pool's worker killed). Not bad input: an internal error (exit code 3).
+    What finished before is kept (a batch's task records, a sweep's trials): ``--resume`` or a
+    re-run picks up."""
+
+
 class UnsupportedProblem(SpecError):
     """A loop that a design method cannot design for: it lacks the specs the method needs (no
     ``[qft]`` specs for QFT, no H∞ weights for an H∞ method). The benchmark harness records such a

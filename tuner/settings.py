@@ -224,6 +224,9 @@ HINF_AXIS_RTOL = 1e-9
 #: Sweeps of the diagonal state balancing before synthesis (each a power of 2 per state).
 HINF_BALANCING_SWEEPS = 20
 # --- Batch runs and sweeps (tuner.runs) --------------------------------------------------------
+#: Seconds between a worker process's checks that its parent still runs, where the kernel cannot
+#: be asked to end it with its parent (not Linux): the longest an orphaned worker outlives it.
+WORKER_PARENT_POLL = 1.0
 #: Hex digits of a batch task's id (a hash of what the task is; its record's file name).
 BATCH_ID_LENGTH = 16
 #: Trials a sweep runs when ``--trials`` is not given (the study's total, finished trials).

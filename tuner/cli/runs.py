@@ -9,7 +9,10 @@ from pathlib import Path
 
 from tuner import api, files
 from tuner.cli.commands import EXIT_OK, command_line
-from tuner.errors import SpecError
+from tuner.errors import ExecutorLost, SpecError
+
+#: Exit code of an internal error (issue 21's contract): here, the executor lost mid-run.
+EXIT_INTERNAL = 3
 
 
 def batch(args: argparse.Namespace) -> int:
@@ -27,6 +30,9 @@ def batch(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         batches.progress(f"interrupted; the finished tasks are in {out / batches.TASKS}, --resume")
         raise
+    except ExecutorLost as exc:
+        kept = out / batches.TASKS
+        return lost(exc, f"the finished tasks are in {kept}: rerun with --resume to pick up")
     written = batches.write(plan, outcome, out, command=command_line(args))
     batches.progress(f"wrote {len(written)} file(s) into {out}")
     print(api.table(outcome.records), end="")
@@ -53,7 +59,21 @@ def sweep(args: argparse.Namespace) -> int:
     storage = args.storage or study.default_storage(out)
     command = command_line(args)
     try:
-        seconds = trials.run(
+        seconds = _run_sweep(args, chosen, storage, out, command)
+    except ExecutorLost as exc:
+        return lost(exc, "every finished trial is in the study: rerun to pick up")
+    found = _report(chosen.name, storage, out, command)
+    trials.progress(f"{len(found.trials)} trial(s) in the study; this run took {seconds:.1f} s")
+    sys.stdout.write(report.summary(found, storage))
+    return EXIT_OK
+
+
+def _run_sweep(args: argparse.Namespace, chosen, storage: str, out: Path, command: str) -> float:
+    """Run the sweep's trials; however it ends, report the trials the study holds."""
+    from tuner.runs.sweep import trials
+
+    try:
+        return trials.run(
             chosen, storage, trials=args.trials, timeout=args.timeout, workers=args.workers,
             scheduler=args.scheduler,
         )  # fmt: skip
@@ -62,10 +82,12 @@ def sweep(args: argparse.Namespace) -> int:
         with contextlib.suppress(SpecError):
             _report(chosen.name, storage, out, command)
         raise
-    found = _report(chosen.name, storage, out, command)
-    trials.progress(f"{len(found.trials)} trial(s) in the study; this run took {seconds:.1f} s")
-    sys.stdout.write(report.summary(found, storage))
-    return EXIT_OK
+
+
+def lost(exc: ExecutorLost, kept: str) -> int:
+    """Say in one line that the executor was lost and what was kept; the exit code."""
+    print(f"tuner: error: {exc}; {kept}", file=sys.stderr)
+    return EXIT_INTERNAL
 
 
 def _report(name: str, storage: str, out: Path, command: str):
