@@ -1,12 +1,21 @@
 """Tests of tuner.runs.batch: a plan's tasks run in a process pool and on a Dask LocalCluster,
-resumed, and written as the benchmark harness's records, tables, manifest and README."""
+resumed, and written as the benchmark harness's records, tables, manifest and README.
+
+On a real Dask scheduler with two workers (each a process of its own, started by the tests),
+``tuner batch`` gives the process pool's records (timings aside) when a worker is killed mid-run,
+and after a killed client resumes; a killed scheduler ends it with one line and exit code 3, and
+``--resume`` on a fresh scheduler picks up."""
 
 from __future__ import annotations
 
+import importlib
 import json
+import os
 import shutil
+import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -121,3 +130,144 @@ def test_importing_the_run_layers_imports_neither_optuna_nor_dask():
 def test_fewer_than_one_worker_is_refused(plan_file, tmp_path):
     with pytest.raises(SpecError, match="--workers must be >= 1"):
         batch.run(plans.load(plan_file), tmp_path, workers=0)
+
+
+# --- a real Dask scheduler and workers, each a process of its own ----------------------------
+
+#: Longest a test waits for a scheduler, workers or a batch (s): a hung one fails, not blocks.
+WAIT = 120
+
+
+class _Cluster:
+    """A Dask scheduler and single-threaded workers (no nanny: a killed worker stays dead), each
+    a process importing this repository's tuner; every one is killed at the end of the test."""
+
+    def __init__(self) -> None:
+        self.env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+        self.processes: list[subprocess.Popen] = []
+
+    def start(self, workers: int) -> tuple[str, subprocess.Popen, list[subprocess.Popen]]:
+        """A scheduler on a free loopback port and ``workers`` workers, once all are up: the
+        address and the processes."""
+        from dask.distributed import Client
+
+        with socket.socket() as probe:
+            probe.bind(("127.0.0.1", 0))
+            address = f"tcp://127.0.0.1:{probe.getsockname()[1]}"
+        port = address.rsplit(":", 1)[1]
+        scheduler = self._start("dask_scheduler", "--host", "127.0.0.1", "--port", port)
+        worker = ("dask_worker", address, "--nthreads", "1", "--no-nanny")
+        started = [self._start(*worker) for _ in range(workers)]
+        with Client(address, timeout=WAIT) as client:
+            client.wait_for_workers(workers, timeout=WAIT)
+            client.run(importlib.import_module, batch.__name__)  # the first task's imports
+        return address, scheduler, started
+
+    def _start(self, program: str, *argv: str) -> subprocess.Popen:
+        """``distributed.cli.PROGRAM ARGV --no-dashboard`` in a process of its own."""
+        command = [sys.executable, "-m", f"distributed.cli.{program}", *argv, "--no-dashboard"]
+        process = subprocess.Popen(
+            command, cwd=ROOT, env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
+        self.processes.append(process)
+        return process
+
+    def batch(self, plan: Path, out: Path, *argv: str) -> subprocess.Popen:
+        """``tuner batch PLAN --out OUT ARGV`` in a process of its own."""
+        command = [sys.executable, "-m", "tuner.cli", "batch", str(plan), "--out", str(out), *argv]
+        process = subprocess.Popen(
+            command, cwd=ROOT, env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            text=True,
+        )  # fmt: skip
+        self.processes.append(process)
+        return process
+
+    def close(self) -> None:
+        for process in self.processes:
+            process.kill()
+            process.wait()
+
+
+@pytest.fixture
+def cluster():
+    pytest.importorskip("dask.distributed")
+    made = _Cluster()
+    yield made
+    made.close()
+
+
+def _after_the_first_task(process: subprocess.Popen, out: Path) -> int:
+    """Wait until the batch running in ``process`` has written a task's records; how many."""
+    deadline = time.monotonic() + WAIT
+    while not (written := len(list((out / batch.TASKS).glob("*.json")))):
+        assert process.poll() is None, f"the batch ended first: {process.communicate()[1]}"
+        assert time.monotonic() < deadline, "no task finished in time"
+        time.sleep(0.02)
+    return written
+
+
+def _finished(process: subprocess.Popen) -> tuple[int, str]:
+    """The exit code and standard error of the batch in ``process``, once it ends."""
+    _, error = process.communicate(timeout=WAIT)
+    return process.returncode, error
+
+
+def _same_records(out: Path, pooled: batch.Outcome) -> bool:
+    """Whether the records the batch wrote into ``out`` are the process pool's, timings aside."""
+    mine = [comparable(r) for r in read_records(out / output.RECORDS)]
+    return mine == [comparable(r) for r in pooled.records]
+
+
+@pytest.mark.slow
+@pytest.mark.processes
+def test_a_worker_killed_mid_batch_then_a_killed_client_change_no_record(
+    plan_file, pooled, cluster, tmp_path
+):
+    outcome, _ = pooled
+    address, _, workers = cluster.start(3)
+    out = tmp_path / "worker-killed"
+    client = cluster.batch(plan_file, out, "--scheduler", address)
+    assert _after_the_first_task(client, out) < len(outcome.records)
+    workers[0].kill()  # its task runs again on another worker
+    code, error = _finished(client)
+    assert code == 0, error
+    assert _same_records(out, outcome)
+    # The client killed mid-run, then the batch resumed (on the two workers left).
+    out = tmp_path / "client-killed"
+    client = cluster.batch(plan_file, out, "--scheduler", address)
+    _after_the_first_task(client, out)
+    client.kill()
+    client.wait()
+    kept = len(list((out / batch.TASKS).glob("*.json")))
+    assert kept < len(outcome.records)
+    code, error = _finished(cluster.batch(plan_file, out, "--scheduler", address, "--resume"))
+    assert code == 0, error
+    assert f"{kept} done before" in error
+    assert _same_records(out, outcome)
+
+
+@pytest.mark.slow
+@pytest.mark.processes
+def test_a_lost_scheduler_ends_the_batch_with_one_line_and_resume_picks_up(
+    plan_file, pooled, cluster, tmp_path
+):
+    outcome, _ = pooled
+    address, scheduler, _ = cluster.start(2)
+    out = tmp_path / "out"
+    client = cluster.batch(plan_file, out, "--scheduler", address)
+    _after_the_first_task(client, out)
+    scheduler.kill()
+    code, error = _finished(client)
+    assert code == 3, error
+    assert "Traceback" not in error
+    (message,) = [line for line in error.splitlines() if not line.startswith("tuner: batch:")]
+    assert message.startswith(f"tuner: error: lost the connection to the Dask scheduler {address}")
+    assert message.endswith("rerun with --resume to pick up") and str(out / batch.TASKS) in message
+    kept = len(list((out / batch.TASKS).glob("*.json")))
+    assert 0 < kept < len(outcome.records)
+    # A fresh scheduler: the kept tasks are skipped, the rest run, the records are the pool's.
+    address, _, _ = cluster.start(2)
+    code, error = _finished(cluster.batch(plan_file, out, "--scheduler", address, "--resume"))
+    assert code == 0, error
+    assert f"{kept} done before" in error
+    assert _same_records(out, outcome)
