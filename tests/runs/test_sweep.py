@@ -16,7 +16,6 @@ import contextlib
 import glob
 import os
 import shutil
-import signal
 import socket
 import sqlite3
 import subprocess
@@ -224,58 +223,19 @@ def test_bad_trial_counts_are_refused():
         trials.check_trials(None, 0.0)
 
 
-def _sweep_process(path: Path, out: Path) -> subprocess.Popen:
-    """A sweep of the space file ``path`` into ``out``, in a process of its own."""
+def _sweep_process(path: Path, out: Path, workers: int = 1) -> subprocess.Popen:
+    """A sweep of the space file ``path`` into ``out`` by ``workers`` worker processes, in a
+    process of its own."""
     code = (
         "import sys; from tuner.runs.sweep import space, study, trials; "
-        "trials.run(space.load(sys.argv[1]), study.default_storage(sys.argv[2]))"
+        "trials.run(space.load(sys.argv[1]), study.default_storage(sys.argv[2]), "
+        "workers=int(sys.argv[3]))"
     )
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    command = [sys.executable, "-c", code, str(path), str(out)]
+    command = [sys.executable, "-c", code, str(path), str(out), str(workers)]
     return subprocess.Popen(
         command, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE
     )
-
-
-@pytest.mark.slow
-@pytest.mark.database
-@pytest.mark.processes
-def test_sigkill_mid_sweep_then_resume_keeps_every_completed_trial(make_space, tmp_path):
-    # Enough trials that the sweep is still running when two have completed (each takes a
-    # fraction of a second).
-    count = 12
-    path = make_space("killed", trials=count)
-    out = tmp_path / "out"
-    storage = study.default_storage(out)
-    process = _sweep_process(path, out)
-    deadline = time.monotonic() + SUBPROCESS_TIMEOUT
-    while _completed(out / study.DATABASE) < 2 and time.monotonic() < deadline:
-        if process.poll() is not None:
-            error = process.communicate()[1].decode()
-            pytest.fail(f"the sweep ended before it was killed: {error}")
-        time.sleep(0.05)
-    process.send_signal(signal.SIGKILL)
-    process.wait()
-    # What was complete when it was killed (a killed process completes nothing more).
-    before = _complete(study.load_study("killed", storage))
-    assert len(before) >= 2
-    # Resume: the same run; the killed process's running trial is failed as lost.
-    trials.run(space.load(path), storage)
-    found = study.load_study("killed", storage)
-    after = _complete(found)
-    assert all(after[number] == kept for number, kept in before.items())
-    states = [t.state.name for t in found.trials]
-    assert states.count("COMPLETE") == count, states
-    lost = [t for t in found.trials if t.state.name == "FAIL"]
-    assert all(t.user_attrs[study.FAILURE].startswith("lost") for t in lost)
-    # Killed in the moment between its creation and its worker's first act, a trial stays
-    # running (until the heartbeat's grace period fails it) and does not count.
-    unannounced = [t for t in found.trials if t.state.name == "RUNNING"]
-    assert all(study.WORKER not in t.user_attrs for t in unannounced) and len(unannounced) <= 1
-    assert len({t.number for t in found.trials}) == len(found.trials)
-    # No draw replayed: the resumed sampler is seeded afresh (the space has three points, so
-    # values repeat; the trials' numbers and records do not).
-    assert len(found.trials) == count + len(lost) + len(unannounced)
 
 
 @pytest.mark.slow
@@ -290,6 +250,56 @@ def test_two_processes_share_one_sqlite_study(make_space, tmp_path):
     assert len(workers) == 2
     # Three trials, or one more where both workers asked for the last one at the same moment.
     assert sum(t.state.name == "COMPLETE" for t in found.trials) in (3, 4)
+
+
+#: kill -9s of a two-worker sweep in the test below (the audit made 10; each costs a start).
+KILLS = 3
+
+
+@pytest.mark.slow
+@pytest.mark.database
+@pytest.mark.processes
+def test_repeated_kills_then_two_concurrent_runs_lose_and_duplicate_no_trial(make_space, tmp_path):
+    # Each run is killed once a trial more has completed (each takes about a second); then
+    # two runs at once resume the study. Enough trials that the last runs have work to share.
+    count = 10
+    path = make_space("hammered", trials=count)
+    storage = study.default_storage(tmp_path)
+    database = tmp_path / study.DATABASE
+    kept: dict[int, tuple] = {}
+    for _ in range(KILLS):
+        run = _sweep_process(path, tmp_path, workers=2)
+        deadline = time.monotonic() + SUBPROCESS_TIMEOUT
+        while _completed(database) <= len(kept) and time.monotonic() < deadline:
+            assert run.poll() is None, f"it ended before it was killed: {run.communicate()[1]}"
+            time.sleep(0.05)
+        run.kill()
+        run.wait()
+        time.sleep(0.5)  # its workers die with it (tests/runs/test_executors.py)
+        # What was complete when it was killed: kept by every later run.
+        now = _complete(study.load_study("hammered", storage))
+        assert len(now) > len(kept) and all(now[n] == trial for n, trial in kept.items())
+        kept = now
+    assert len(kept) < count
+    # Two runs at once finish the study: each reaps the killed runs' trials, none is lost.
+    runs = [_sweep_process(path, tmp_path, workers=2) for _ in range(2)]
+    for run in runs:
+        _, error = run.communicate(timeout=SUBPROCESS_TIMEOUT)
+        assert run.returncode == 0, error.decode()
+    found = study.load_study("hammered", storage)
+    after = _complete(found)
+    assert all(after[n] == trial for n, trial in kept.items())
+    # The target, or a few more where workers asked for the last trials at the same moment.
+    assert count <= len(after) < count + 4
+    assert len({t.number for t in found.trials}) == len(found.trials)
+    # Every trial cut short was reaped as lost; but one killed before its worker's first act
+    # (announcing itself) stays running, uncounted, until the heartbeat's grace period fails it:
+    # at most one per killed worker.
+    cut = [t for t in found.trials if t.state.name in ("FAIL", "RUNNING")]
+    unannounced = [t for t in cut if study.WORKER not in t.user_attrs]
+    assert all(t.user_attrs[study.FAILURE].startswith("lost") for t in cut if t not in unannounced)
+    assert len(unannounced) <= 2 * KILLS
+    assert trials.taken(found) == len(after)
 
 
 # --- PostgreSQL ----------------------------------------------------------------------------------

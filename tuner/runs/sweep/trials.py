@@ -18,6 +18,7 @@ import sys
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -259,7 +260,8 @@ def reap(study: optuna.Study) -> int:
 
 
 def alive(pid: object) -> bool:
-    """Whether process ``pid`` of this machine runs (True where that cannot be told)."""
+    """Whether process ``pid`` of this machine runs (True where that cannot be told). A zombie
+    (ended, not yet reaped: a killed run's worker, until its new parent collects it) does not."""
     if not isinstance(pid, int):
         return True
     try:
@@ -268,7 +270,17 @@ def alive(pid: object) -> bool:
         return False
     except PermissionError:
         return True
-    return True
+    return not zombie(pid)
+
+
+def zombie(pid: int) -> bool:
+    """Whether process ``pid`` has ended but not been reaped (Linux's /proc tells; elsewhere
+    False)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2 :].startswith("Z")
 
 
 def check_trials(trials: int | None, timeout: float | None) -> None:
