@@ -354,6 +354,26 @@ def test_unstable_prefilter_fails():
     assert cert.stability.unstable_samples == 0  # the feedback loop itself is stable
 
 
+# Design files of issue 21's audit that gave tracebacks inside verify: each is now a verdict.
+AUDIT_DESIGNS = {
+    # A denominator of the least subnormal: every envelope is -inf, no finite point to refine
+    # (the early return of the refinement gave a TypeError).
+    "den 5e-324": {"controller": {"num": [1], "den": [5e-324]}},
+    # Closed-loop roots beyond floating point (numpy's LinAlgError in the poles).
+    "num 1e308, den [1e-308, 1]": {"controller": {"num": [1e308], "den": [1e-308, 1]}},
+}
+
+
+@pytest.mark.parametrize("record", AUDIT_DESIGNS.values(), ids=AUDIT_DESIGNS.keys())
+def test_audit_designs_beyond_floating_point_fail_cleanly(manipulator, record):
+    loop = manipulator.loop("joint1")
+    cert = verify(loop, Design.from_dict(record), random_samples=5, points=200)
+    assert cert.passed is False and cert.stability.passed is False
+    assert cert.stability.unstable_samples == cert.samples["count"]
+    assert all(spec.passed is not True for spec in cert.specs)
+    json.dumps(cert.to_dict(), allow_nan=False)  # strict JSON, as written by tuner verify --json
+
+
 def test_improper_loop_is_ill_posed():
     # C = s^2 makes L = K s^2/(s + 1) improper at every sample.
     loop = _loop("K/(s + 1)", {"K": [1, 3]}, {"stability": 1.3})

@@ -108,6 +108,17 @@ def test_roots_of_constants():
     assert poly.roots([[2.0], [3.0]]).shape == (2, 0)
 
 
+def test_roots_beyond_floating_point_are_nan_and_the_other_rows_exact():
+    # Issue 21's audit: the design {"num": [1e308], "den": [1e-308, 1]} on the manipulator gave a
+    # closed loop whose monic coefficients overflow, and numpy's LinAlgError ("Array must not
+    # contain infs or NaNs"). Such a row has NaN roots; the rows beside it are unaffected.
+    batch = np.array([[1e-310, 1.0, 1e308], [1.0, 3.0, 2.0]])
+    found = poly.roots(batch)
+    assert np.all(np.isnan(found[0]))
+    np.testing.assert_allclose(np.sort_complex(found[1]), [-2.0, -1.0])
+    assert not poly.hurwitz(batch[:1])[0]  # undecidable in floating point: not certified stable
+
+
 @pytest.mark.parametrize("order", [1, 2, 3, 5, settings.PADE_ORDER])
 @pytest.mark.parametrize("tau", [1e-3, 0.05, 0.3, 1.0, 7.5])
 def test_pade_matches_python_control(tau, order):

@@ -57,9 +57,10 @@ def refine(
     plant: Rational,
     design: Design,
     w: np.ndarray,
-) -> list[tuple[float, float]]:
-    """Per check, the (frequency, margin) of its envelope's minimum, refined between grid points
-    by golden-section search around its lowest local minima.
+) -> list[list[tuple[float, float]]]:
+    """Per check, the (frequency, margin) of its envelope's refined local minima, least first
+    (at least one: the grid minimum where the envelope has no finite value to refine), each
+    refined between grid points by golden-section search around its lowest local minima.
 
     The brackets of all checks are searched side by side (each check's as one slice of the
     probes), so each step evaluates the plants once for all checks; every probe still takes the
@@ -72,7 +73,7 @@ def refine(
     ]
     found = np.concatenate([np.zeros(0, dtype=int), *candidates])
     if found.size == 0:
-        return [_grid_minimum(envelope, w) for envelope in envelopes]
+        return [[_grid_minimum(envelope, w)] for envelope in envelopes]
 
     def envelope_at(log_w: np.ndarray) -> np.ndarray:
         closed = Closed.of(plant, design, np.exp(log_w))

@@ -104,18 +104,24 @@ def polyval(a: ArrayLike, x: ArrayLike) -> ComplexArray:
 def roots(a: ArrayLike) -> ComplexArray:
     """Roots of every row (leading coefficient nonzero), via batched companion eigenvalues.
 
-    Returns shape ``(N, d)``; a degree-0 batch returns shape ``(N, 0)``.
+    Returns shape ``(N, d)``; a degree-0 batch returns shape ``(N, 0)``. A row whose roots lie
+    beyond floating point (its monic coefficients overflow: a leading coefficient tiny beside the
+    others, say 1e-308 beside 1) has NaN roots: no eigenvalue solver takes infinities.
     """
     a = as_batch(a)
     n = a.shape[1] - 1
     if n == 0:
         return np.zeros((a.shape[0], 0), dtype=complex)
-    monic = a[:, 1:] / a[:, :1]
+    with np.errstate(all="ignore"):
+        monic = a[:, 1:] / a[:, :1]
+    finite = np.all(np.isfinite(monic), axis=1)
     companion = np.zeros((a.shape[0], n, n))
-    companion[:, 0, :] = -monic
+    companion[:, 0, :] = np.where(finite[:, None], -monic, 0.0)
     if n > 1:
         companion[:, np.arange(1, n), np.arange(n - 1)] = 1.0
-    return np.linalg.eigvals(companion)
+    found = np.linalg.eigvals(companion).astype(complex)
+    found[~finite] = np.nan
+    return found
 
 
 def pade(delay: ArrayLike, order: int = settings.PADE_ORDER) -> tuple[FloatArray, FloatArray]:
