@@ -204,7 +204,8 @@ def _expand(top: Table, name: str, base: Path) -> list[Path]:
     found: list[Path] = []
     for pattern in top.strings(name, required=True):
         full = pattern if Path(pattern).is_absolute() else str(base / pattern)
-        matches = sorted(Path(p) for p in glob.glob(full, recursive=True))
+        # Files only: a pattern matching a folder (say "" or "*") is no problem file.
+        matches = sorted(Path(p) for p in glob.glob(full, recursive=True) if Path(p).is_file())
         if not matches:
             raise top.error(name, "no problem file matches", got=pattern)
         found += [m for m in matches if m not in found]
