@@ -38,7 +38,7 @@ PAYLOADS: dict[str, str] = {
     "import-touch": _TOUCH,
     "import-system": f"__import__('os').system('touch {MARKER_FILE}')",
     "attribute-chain": "().__class__.__base__.__subclasses__()[0].__init__.__globals__",
-    "attribute-on-s": f"s.__class__.__init__.__globals__['os'].environ.get('{MARKER_ENV}')",
+    "attribute-on-s": "s.__class__.__init__.__globals__['os']",
     "attribute-on-number": "(1).__class__.__mro__[-1].__subclasses__()",
     "lambda": f"(lambda: {_SET_ENV})()",
     "lambda-in-plant": f"1/(s + 1) + 0*(lambda: {_TOUCH})()",
@@ -51,7 +51,7 @@ PAYLOADS: dict[str, str] = {
     "eval": f'eval("{_SET_ENV}")',
     "exec": f"exec(\"import os; os.environ['{MARKER_ENV}'] = '1'\")",
     "open": f"open('{MARKER_FILE}', 'w').write('x')",
-    "compile": f"compile('{MARKER_FILE}', 'x', 'exec')",
+    "compile": f"exec(compile(\"{_SET_ENV}\", 'x', 'exec'))",
     "getattr": f"getattr(__import__('os'), 'system')('touch {MARKER_FILE}')",
     "globals": "globals()['__builtins__']",
     "conditional": f"s if {_SET_ENV} else s",
@@ -72,9 +72,9 @@ PAYLOADS: dict[str, str] = {
 
 #: Fields of a problem file that hold an expression (docs/problem-files.md), as dotted keys below
 #: ``loops.main``, with what a valid value there looks like.
-EXPRESSION_FIELDS: dict[str, str] = {
+EXPRESSION_FIELDS: dict[str, str | float] = {
     "plant": "K/(s*(T*s + 1))",
-    "qft.stability": "1.3",
+    "qft.stability": 1.3,
     "qft.sensitivity": "2*s/(s + 1)",
     "qft.sensitivity.bound": "2*s/(s + 1)",
     "qft.input_disturbance": "0.5",
