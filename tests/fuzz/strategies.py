@@ -179,6 +179,8 @@ def corpus(strategy: st.SearchStrategy[Any], count: int, seed_value: int) -> lis
     """``count`` examples of ``strategy``, the same for the same seed (and hypothesis version):
     the files of a fuzz run, drawn by hypothesis's generator without a test around them."""
     found: list[Any] = []
+    if count <= 0:
+        return found
 
     @hsettings(max_examples=count, database=None, phases=[Phase.generate], deadline=None,
                suppress_health_check=list(HealthCheck))  # fmt: skip
