@@ -12,7 +12,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-fast lint bench robot sweeps clean
+.PHONY: setup demo test test-fast lint bench fuzz robot sweeps clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -77,6 +77,12 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/hinf_cases.py --check
 	$(BIN)/python benchmarks/hinf_vs_slycot.py --out results/benchmarks
 	$(BIN)/python benchmarks/hinf_robust.py --out results/benchmarks
+
+# The fuzz run (issue 21): 10,000 hostile problem files and 1,000 design files through the API and
+# the command line, two workers capped at 2 GB, 5 s per file (about an hour on two cores);
+# counts in results/benchmarks/fuzz.md. `make test` runs the same strategies at a bounded size.
+fuzz: $(STAMP)
+	$(BIN)/python benchmarks/fuzz.py --out results/benchmarks
 
 # Batch runs and sweeps of the manipulator (problems/plans/): the batch plan on two worker
 # processes (--resume keeps the tasks already in results/batch/tasks; the records do not depend

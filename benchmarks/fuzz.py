@@ -281,9 +281,16 @@ def summarise(cases: list[dict], results: list[tuple]) -> dict:
             if len(seen) < LISTED and all(item["key"] != key for item in seen):
                 seen.append({"key": key, "outcome": outcome, "detail": detail,
                              "seconds": round(seconds, 2), "file": text[:FILE_KEPT]})  # fmt: skip
+    order = sorted(range(len(cases)), key=lambda i: -results[i][2])
+    slowest = [
+        {"files": f"{cases[i]['kind']}s via {cases[i]['via']}", "outcome": results[i][0],
+         "seconds": round(results[i][2], 2), "index": cases[i]["index"]}
+        for i in order[:LISTED]
+    ]  # fmt: skip
     return {
         "counts": {g: {o: c[o] for o in OUTCOMES} for g, c in counts.items()},
         "listed": listed,
+        "slowest": slowest,
     }
 
 
@@ -303,6 +310,9 @@ def markdown(result: dict) -> str:
     ]
     for group, count in result["counts"].items():
         lines.append(f"| {group} | " + " | ".join(str(count[o]) for o in OUTCOMES) + " |")
+    slow = ", ".join(f"{s['seconds']} s ({s['files']} #{s['index']}, {s['outcome']})"
+                     for s in result["slowest"])  # fmt: skip
+    lines.append(f"\nSlowest cases: {slow}.")
     for group, items in result["listed"].items():
         lines.append(f"\n## {group}: the first distinct failures\n")
         for item in items:
