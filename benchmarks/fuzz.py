@@ -4,9 +4,9 @@ The files are drawn (seeded) from the fuzz suite's hypothesis strategies (``test
 strategies.py``: valid-shaped tables with code-injection payloads, odd tokens, Unicode look-alikes,
 extreme and non-finite numbers, wrong types, missing and extra keys, broken text) plus the audit's
 oversized inputs (``HOSTILE_SIZES``). Every file goes through the API: a problem is loaded and
-each loop's reference designs (or C = 1) get a cheap certificate; a design is loaded and certified
-on a one-parameter loop. Every ``--cli-every``-th file also goes through ``tuner check`` (problems)
-or ``tuner verify`` (designs, full certificate) in-process.
+each loop's reference designs (or C = 1) get a cheap certificate and step scores; a design is
+loaded, certified and scored on a one-parameter loop. Every ``--cli-every``-th file also goes
+through ``tuner check`` (problems) or ``tuner verify`` (designs, full certificate) in-process.
 
 Each file runs in one of ``--workers`` worker processes, each under an address-space cap
 (``--memory-gb``, RLIMIT_AS), with a per-file wall-clock limit (``--timeout``): a file that takes
@@ -31,6 +31,7 @@ import argparse  # noqa: E402
 import contextlib  # noqa: E402
 import datetime  # noqa: E402
 import hashlib  # noqa: E402
+import importlib  # noqa: E402
 import io  # noqa: E402
 import json  # noqa: E402
 import multiprocessing  # noqa: E402
@@ -81,14 +82,17 @@ def _api_problem(path: Path) -> str:
         designs = [r.design(loop.name) for r in loop.references.values()]
         for design in designs or [Design(TF((1.0,), (1.0,)))]:
             api.verify(loop, design, **CHEAP)
-    return "loaded and verified"
+            api.evaluate(loop, design, random=CHEAP["random_samples"])
+    return "loaded, verified and scored"
 
 
 def _api_design(path: Path, tiny: Path) -> str:
     from tuner import api
 
     loop = api.load(tiny).loop("main")
-    certificate = api.verify(loop, api.as_design(path), **CHEAP)
+    design = api.as_design(path)
+    certificate = api.verify(loop, design, **CHEAP)
+    api.evaluate(loop, design, random=CHEAP["random_samples"])
     return f"passed={certificate.passed}"
 
 
@@ -138,9 +142,22 @@ def _where(exc: BaseException) -> str:
     return " > ".join(where)
 
 
+def _warm_up(tiny: str) -> None:
+    """Import and run once what a case runs: seconds on a loaded machine, which would otherwise
+    count against the first case of a fresh worker."""
+    from tuner import api
+
+    importlib.import_module("tuner.cli")
+    loop = api.load(tiny).loop("main")
+    design = {"controller": {"num": [1.0], "den": [1.0]}}
+    api.verify(loop, design, **CHEAP)
+    api.evaluate(loop, design, random=CHEAP["random_samples"])
+
+
 def _serve(connection, gigabytes: float) -> None:
+    _warm_up(connection.recv())
     _limit_memory(gigabytes)
-    connection.send("ready")  # imports done: a file's time starts when it is given
+    connection.send("ready")  # a file's time starts when it is given
     while True:
         case = connection.recv()
         if case is None:
@@ -154,11 +171,12 @@ def _serve(connection, gigabytes: float) -> None:
 class Worker:
     """One worker process and its pipe; replaced when it hangs or dies."""
 
-    def __init__(self, context, gigabytes: float) -> None:
+    def __init__(self, context, gigabytes: float, tiny: str) -> None:
         self.context, self.gigabytes = context, gigabytes
         self.connection, child = context.Pipe()
         self.process = context.Process(target=_serve, args=(child, gigabytes), daemon=True)
         self.process.start()
+        self.connection.send(tiny)
         if not (self.connection.poll(120) and self.connection.recv() == "ready"):
             raise RuntimeError("a fuzz worker did not start")
         self.case: dict | None = None
@@ -178,7 +196,7 @@ class Worker:
 def run_all(cases: list[dict], workers: int, timeout: float, gigabytes: float) -> list[tuple]:
     """Every case's (outcome, detail, seconds), the cases spread over the workers."""
     context = multiprocessing.get_context("spawn")
-    pool = [Worker(context, gigabytes) for _ in range(workers)]
+    pool = [Worker(context, gigabytes, cases[0]["tiny"]) for _ in range(workers)]
     results: list[tuple | None] = [None] * len(cases)
     pending = list(range(len(cases)))[::-1]
     busy: dict[int, int] = {}  # worker slot -> case index
@@ -196,10 +214,10 @@ def run_all(cases: list[dict], workers: int, timeout: float, gigabytes: float) -
                     continue
                 results[busy.pop(slot)] = outcome
                 if outcome[0] in ("hang", "memory") and not pool[slot].process.is_alive():
-                    pool[slot] = Worker(context, gigabytes)
+                    pool[slot] = Worker(context, gigabytes, cases[0]["tiny"])
                 elif outcome[0] == "hang":
                     pool[slot].stop()
-                    pool[slot] = Worker(context, gigabytes)
+                    pool[slot] = Worker(context, gigabytes, cases[0]["tiny"])
             _progress(results, said)
     finally:
         for worker in pool:

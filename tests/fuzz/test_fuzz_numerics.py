@@ -1,5 +1,6 @@
-"""Fuzzed files that load, through the numerics: the certificate of a design on a loaded loop is a
-verdict or a SpecError, within a time bound, never a traceback from inside (issue 21, item 5).
+"""Fuzzed files that load, through the numerics: the certificate and the step scores of a design on
+a loaded loop are a verdict or a SpecError, within a time bound, never a traceback from inside
+(issue 21, item 5).
 
 Budgets are small (a few random plants, a short frequency grid), so that each verify takes a
 fraction of a second: a deadline overrun is unbounded work, not a slow machine.
@@ -40,11 +41,14 @@ def _tiny_tables():
 
 
 def verdict_or_refusal(loop, design) -> None:
-    """The cheap certificate of ``design`` on ``loop`` is a verdict (SpecError is bad input)."""
+    """The cheap certificate of ``design`` on ``loop`` is a verdict and its step scores are
+    numbers (SpecError is bad input)."""
     try:
         certificate = api.verify(loop, design, **CHEAP)
+        scores = api.evaluate(loop, design, random=CHEAP["random_samples"])
     except SpecError:
         return
+    assert len(scores.corners.indices.iae) == len(scores.corners.samples)
     assert isinstance(certificate.passed, bool)
     assert certificate.passed == (
         certificate.stability.passed and all(s.passed is not False for s in certificate.specs)

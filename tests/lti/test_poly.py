@@ -51,6 +51,14 @@ def test_single_rows_broadcast_against_batches(rng):
     np.testing.assert_allclose(poly.mul(b, a), poly.mul(a, b), rtol=1e-14)
 
 
+def test_a_batch_of_no_rows_times_one_row_has_no_rows():
+    # A plant evaluated at no samples (`[evaluate] samples = 0`) times a fixed factor: issue 21's
+    # fuzz run found a ValueError here.
+    empty, one = np.zeros((0, 2)), np.array([[1.0, 2.0, 3.0]])
+    assert poly.mul(empty, one).shape == poly.mul(one, empty).shape == (0, 4)
+    assert poly.add(empty, one).shape == (0, 3)
+
+
 @pytest.mark.parametrize("n", [0, 1, 2, 3, 5, 8])
 def test_power_matches_repeated_numpy_products(rng, n):
     a = random_batch(rng, 4, 2)

@@ -75,7 +75,5 @@ _FUNCTIONS: dict[str, Callable[[Closed], np.ndarray]] = {
 
 
 def take(plant: Rational, index: slice, rows: int) -> Rational:
-    def part(a: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(a, (rows, *a.shape[1:]))[index]
-
-    return Rational(part(plant.num), part(plant.den), part(np.atleast_1d(plant.delay)))
+    full = plant.broadcast_to(rows)
+    return Rational(full.num[index], full.den[index], full.delay[index])

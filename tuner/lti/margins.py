@@ -103,14 +103,10 @@ def margins(plant: Rational, controller: TF, w: np.ndarray | None = None) -> Mar
 
 def _loop_at(plant: Rational, controller: TF, rows: np.ndarray, w: np.ndarray) -> np.ndarray:
     """``L(jw)`` of plant row ``rows[k]`` at its own frequency ``w[k]``, shape ``(K,)``."""
-    count = plant.rows
-
-    def take(a: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(a, (count, *a.shape[1:]))[rows]
-
+    full = plant.broadcast_to(plant.rows)
     jw = (1j * w)[:, None]
-    p = poly.polyval(take(plant.num), jw)[:, 0] / poly.polyval(take(plant.den), jw)[:, 0]
-    p = p * np.exp(-1j * take(np.atleast_1d(plant.delay)) * w)
+    p = poly.polyval(full.num[rows], jw)[:, 0] / poly.polyval(full.den[rows], jw)[:, 0]
+    p = p * np.exp(-1j * full.delay[rows] * w)
     c = poly.polyval([controller.num], jw.T)[0] / poly.polyval([controller.den], jw.T)[0]
     return p * c
 

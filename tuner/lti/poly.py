@@ -47,7 +47,7 @@ def mul(a: ArrayLike, b: ArrayLike) -> FloatArray:
     a, b = as_batch(a), as_batch(b)
     if a.shape[1] < b.shape[1]:
         a, b = b, a
-    rows = max(a.shape[0], b.shape[0])
+    rows = np.broadcast_shapes(a.shape[:1], b.shape[:1])[0]  # a batch of none times one: none
     out = np.zeros((rows, a.shape[1] + b.shape[1] - 1))
     for j in range(b.shape[1]):
         out[:, j : j + a.shape[1]] += a * b[:, j : j + 1]

@@ -39,6 +39,15 @@ class Rational:
         """Number of rows after broadcasting."""
         return max(self.num.shape[0], self.den.shape[0], self.delay.shape[0])
 
+    def broadcast_to(self, rows: int) -> Rational:
+        """The same batch with ``rows`` rows (a batch of one row, say a plant free of
+        parameters, is repeated: every sample shares it)."""
+
+        def each(a: np.ndarray) -> np.ndarray:
+            return np.broadcast_to(a, (rows, *a.shape[1:]))
+
+        return Rational(each(self.num), each(self.den), each(np.atleast_1d(self.delay)))
+
     def trimmed(self) -> Rational:
         """The same functions with leading all-zero coefficient columns removed."""
         return Rational(poly.trim(self.num), poly.trim(self.den), self.delay)

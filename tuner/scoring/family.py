@@ -93,9 +93,10 @@ def closed_loop(plant: Rational, design: Design, *, error: str = PAPER_ERROR) ->
 def score(loop: Loop, design: Design, samples: Samples, *, error: str = PAPER_ERROR) -> Scores:
     """Step-response indices of ``design`` on ``loop``'s plant at ``samples`` (``error`` as in
     :func:`closed_loop`)."""
-    loop_tf = closed_loop(loop.plant.evaluate(samples), design, error=error)
-    stable = loop_tf.well_posed & poly.hurwitz(loop_tf.den)
     n = len(samples)
+    # One row per sample: a plant free of parameters evaluates to a single row.
+    loop_tf = closed_loop(loop.plant.evaluate(samples).broadcast_to(n), design, error=error)
+    stable = loop_tf.well_posed & poly.hurwitz(loop_tf.den)
     values = {f.name: np.full(n, np.nan) for f in fields(StepIndices)}
     if np.any(stable):
         # An unstable or ill-posed row keeps NaN; scoring it would only produce overflow.
