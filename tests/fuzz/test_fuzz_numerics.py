@@ -9,6 +9,7 @@ fraction of a second: a deadline overrun is unbounded work, not a slow machine.
 from __future__ import annotations
 
 import math
+import tomllib
 
 import pytest
 from hypothesis import HealthCheck, given
@@ -31,13 +32,7 @@ VERIFYING = hsettings(
 
 @pytest.fixture(scope="module")
 def tiny():
-    return api.load({**_tiny_tables(), "name": "tiny"}).loop("main")
-
-
-def _tiny_tables():
-    import tomllib
-
-    return tomllib.loads(strategies.TINY_PROBLEM)
+    return api.load(tomllib.loads(strategies.TINY_PROBLEM)).loop("main")
 
 
 def verdict_or_refusal(loop, design) -> None:
