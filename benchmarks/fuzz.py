@@ -5,8 +5,9 @@ strategies.py``: valid-shaped tables with code-injection payloads, odd tokens, U
 extreme and non-finite numbers, wrong types, missing and extra keys, broken text) plus the audit's
 oversized inputs (``HOSTILE_SIZES``). Every file goes through the API: a problem is loaded and
 each loop's reference designs (or C = 1) get a cheap certificate and step scores; a design is
-loaded, certified and scored on a one-parameter loop. Every ``--cli-every``-th file also goes
-through ``tuner check`` (problems) or ``tuner verify`` (designs, full certificate) in-process.
+loaded, certified and scored on a one-parameter loop. Every ``--cli-every``-th file (and every
+oversized one) also goes through ``tuner check`` (problems) or ``tuner verify`` (designs, full
+certificate) in-process.
 
 Each file runs in one of ``--workers`` worker processes, each under an address-space cap
 (``--memory-gb``, RLIMIT_AS), with a per-file wall-clock limit (``--timeout``): a file that takes
@@ -266,6 +267,7 @@ def corpus(
         "problem": [t for n, t in hostile if n.startswith("problem")],
         "design": [t for n, t in hostile if n.startswith("design")],
     }
+    oversized = {kind: len(found) for kind, found in texts.items()}
     drawn = {"problem": strategies.problem_texts(), "design": strategies.design_texts()}
     for kind, strategy in drawn.items():
         texts[kind] += strategies.corpus(strategy, max(0, count[kind] - len(texts[kind])), seed)
@@ -279,7 +281,7 @@ def corpus(
             digest.update(text.encode("utf-8", "surrogatepass"))
             base = {"kind": kind, "index": index, "path": str(path), "tiny": str(tiny)}
             cases.append({**base, "via": "api"})
-            if index % cli_every == 0:
+            if index % cli_every == 0 or index < oversized[kind]:  # the audit's: all
                 cases.append({**base, "via": "cli"})
     return cases, digest.hexdigest()
 
@@ -319,9 +321,9 @@ def markdown(result: dict) -> str:
         f"hypothesis {result['versions']['hypothesis']}; corpus SHA-256 "
         f"`{result['corpus_sha256'][:16]}`).\n",
         f"{result['problems']} problem files and {result['designs']} design files (the audit's "
-        f"oversized inputs among them) through the API, every {result['cli_every']}th also "
-        f"through the command line; {result['workers']} workers, each capped at "
-        f"{result['memory_gb']:g} GB of address space, {result['timeout']:g} s per file. "
+        f"oversized inputs among them) through the API, every {result['cli_every']}th and "
+        f"the oversized ones also through the command line; {result['workers']} workers, each "
+        f"capped at {result['memory_gb']:g} GB of address space, {result['timeout']:g} s per file. "
         f"Wall time {result['seconds']:.0f} s.\n",
         "| files | " + " | ".join(OUTCOMES) + " |",
         "| --- |" + " ---: |" * len(OUTCOMES),
