@@ -25,7 +25,7 @@ from tuner.runs.sweep import space as sweep_space
 #: The suite's budget: bounded examples, each load well under a second (a load that takes longer
 #: than the deadline fails the test, as unbounded work from a small file would).
 LOADING = hsettings(
-    max_examples=60,
+    max_examples=150,
     deadline=2000,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
@@ -89,7 +89,7 @@ def test_design_records_load_or_are_refused(folder, record):
     refused_or_loaded(lambda: api.as_design(record), folder)
 
 
-@hsettings(LOADING, max_examples=30)
+@hsettings(LOADING, max_examples=60)
 @given(table=strategies.plan_tables())
 def test_plans_load_or_are_refused(folder, table):
     path = _written(folder, "plan.toml", strategies.dumps_toml(table))
@@ -98,7 +98,7 @@ def test_plans_load_or_are_refused(folder, table):
         assert all(task.loop == "main" for task in plan.tasks)
 
 
-@hsettings(LOADING, max_examples=30)
+@hsettings(LOADING, max_examples=60)
 @given(table=strategies.space_tables())
 def test_spaces_load_or_are_refused(folder, table):
     path = _written(folder, "space.toml", strategies.dumps_toml(table))
