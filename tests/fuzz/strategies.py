@@ -280,9 +280,11 @@ def _valid_expression(
 
 def _box(names: tuple[str, ...]) -> st.SearchStrategy[dict[str, Any]]:
     interval = st.tuples(st.floats(0.05, 5), st.floats(1.01, 3)).map(lambda p: [p[0], p[0] * p[1]])
-    return st.fixed_dictionaries(
-        {n: st.one_of(interval, interval, st.floats(0.05, 5)) for n in names}
-    )
+    # Boxes spanning extreme magnitudes (subnormal to near overflow) that loading accepts.
+    extreme = st.lists(st.sampled_from([v for v in _SPECIAL_FLOATS if v > 0]), min_size=2,
+                       max_size=2, unique=True).map(sorted)  # fmt: skip
+    value = _weighted([(4, interval), (1, st.floats(0.05, 5)), (1, extreme)])
+    return st.fixed_dictionaries(dict.fromkeys(names, value))
 
 
 def _qft() -> st.SearchStrategy[dict[str, Any]]:
