@@ -51,6 +51,14 @@ def test_single_rows_broadcast_against_batches(rng):
     np.testing.assert_allclose(poly.mul(b, a), poly.mul(a, b), rtol=1e-14)
 
 
+def test_a_batch_of_no_rows_times_one_row_has_no_rows():
+    # A plant evaluated at no samples (`[evaluate] samples = 0`) times a fixed factor: issue 21's
+    # fuzz run found a ValueError here.
+    empty, one = np.zeros((0, 2)), np.array([[1.0, 2.0, 3.0]])
+    assert poly.mul(empty, one).shape == poly.mul(one, empty).shape == (0, 4)
+    assert poly.add(empty, one).shape == (0, 3)
+
+
 @pytest.mark.parametrize("n", [0, 1, 2, 3, 5, 8])
 def test_power_matches_repeated_numpy_products(rng, n):
     a = random_batch(rng, 4, 2)
@@ -106,6 +114,17 @@ def test_roots_match_numpy(rng, degree):
 
 def test_roots_of_constants():
     assert poly.roots([[2.0], [3.0]]).shape == (2, 0)
+
+
+def test_roots_beyond_floating_point_are_nan_and_the_other_rows_exact():
+    # Issue 21's audit: the design {"num": [1e308], "den": [1e-308, 1]} on the manipulator gave a
+    # closed loop whose monic coefficients overflow, and numpy's LinAlgError ("Array must not
+    # contain infs or NaNs"). Such a row has NaN roots; the rows beside it are unaffected.
+    batch = np.array([[1e-310, 1.0, 1e308], [1.0, 3.0, 2.0]])
+    found = poly.roots(batch)
+    assert np.all(np.isnan(found[0]))
+    np.testing.assert_allclose(np.sort_complex(found[1]), [-2.0, -1.0])
+    assert not poly.hurwitz(batch[:1])[0]  # undecidable in floating point: not certified stable
 
 
 @pytest.mark.parametrize("order", [1, 2, 3, 5, settings.PADE_ORDER])
