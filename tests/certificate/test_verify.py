@@ -354,20 +354,22 @@ def test_unstable_prefilter_fails():
     assert cert.stability.unstable_samples == 0  # the feedback loop itself is stable
 
 
-# Design files of issue 21's audit that gave tracebacks inside verify: each is now a verdict.
+# Designs of issue 21's audit that gave tracebacks inside verify. Design files holding them are
+# refused at load now (settings.COEFF_MIN_MAGNITUDE, COEFF_MAX_MAGNITUDE); a design built in
+# Python skips that check, so the certificate must still give a verdict.
 AUDIT_DESIGNS = {
     # A denominator of the least subnormal: every envelope is -inf, no finite point to refine
     # (the early return of the refinement gave a TypeError).
-    "den 5e-324": {"controller": {"num": [1], "den": [5e-324]}},
+    "den 5e-324": TF((1.0,), (5e-324,)),
     # Closed-loop roots beyond floating point (numpy's LinAlgError in the poles).
-    "num 1e308, den [1e-308, 1]": {"controller": {"num": [1e308], "den": [1e-308, 1]}},
+    "num 1e308, den [1e-308, 1]": TF((1e308,), (1e-308, 1.0)),
 }
 
 
-@pytest.mark.parametrize("record", AUDIT_DESIGNS.values(), ids=AUDIT_DESIGNS.keys())
-def test_audit_designs_beyond_floating_point_fail_cleanly(manipulator, record):
+@pytest.mark.parametrize("controller", AUDIT_DESIGNS.values(), ids=AUDIT_DESIGNS.keys())
+def test_audit_designs_beyond_floating_point_fail_cleanly(manipulator, controller):
     loop = manipulator.loop("joint1")
-    cert = verify(loop, Design.from_dict(record), random_samples=5, points=200)
+    cert = verify(loop, Design(controller), random_samples=5, points=200)
     assert cert.passed is False and cert.stability.passed is False
     assert cert.stability.unstable_samples == cert.samples["count"]
     assert all(spec.passed is not True for spec in cert.specs)

@@ -66,11 +66,13 @@ def test_verify_follows_the_exit_codes(folder, capsys, text):
     assert run(argv, capsys) in CONTRACT
 
 
-#: The audit's design beyond floating point (issue 21), a verdict of fail now.
+#: The audit's design beyond floating point (issue 21): bad input now, its coefficients outside
+#: settings.COEFF_MIN_MAGNITUDE .. COEFF_MAX_MAGNITUDE (the certificate's verdict on such a design
+#: built in Python: tests/certificate/test_verify.py).
 AUDIT_DESIGN = '{"controller": {"num": [1e308], "den": [1e-308, 1]}}'
 
 
-@pytest.mark.parametrize(("design", "codes"), [("lead", {0, 1}), ("audit.json", {1})])
+@pytest.mark.parametrize(("design", "codes"), [("lead", {0, 1}), ("audit.json", {2})])
 def test_verify_of_a_reference_and_of_an_audit_design(folder, capsys, design, codes):
     (folder / "audit.json").write_text(AUDIT_DESIGN, encoding="utf-8")
     given = design if design == "lead" else str(folder / design)
