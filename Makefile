@@ -85,8 +85,8 @@ fuzz: $(STAMP)
 	$(BIN)/python benchmarks/fuzz.py --out results/benchmarks
 
 # Batch runs and sweeps of the manipulator (problems/plans/): the batch plan on two worker
-# processes (--resume keeps the tasks already in results/batch/tasks; the records do not depend
-# on the worker count), the optuna sweep on one worker (with more, the trials' order and so the
+# processes (--resume keeps the tasks already in results/batch/tasks, so delete that folder to
+# design afresh after a change of tuner; the records do not depend on the worker count), the optuna sweep on one worker (with more, the trials' order and so the
 # sampler's draws depend on timing; a re-run resumes the study in results/sweep/study.db, which
 # git ignores), and the sweep's throughput with 1 and 2 workers.
 sweeps: $(STAMP)
