@@ -4,12 +4,15 @@ every valid key listed; valid tables never raise."""
 from __future__ import annotations
 
 import difflib
+import math
 import string
+import tomllib
 
 import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
+from tuner import toml
 from tuner.errors import SpecError, UnknownKey
 from tuner.toml import Table
 
@@ -145,3 +148,27 @@ def test_a_name_is_checked_as_a_file_name_and_the_stem_that_stands_in_for_it_too
         Table({}, ".hidden.toml").name("name", "plan name", stem=".hidden")
     with pytest.raises(SpecError, match="missing key"):
         Table({}, "problem.toml").name("name", "problem name")
+
+
+_TOML_VALUES = st.recursive(
+    st.booleans()
+    | st.integers(-(2**63), 2**63 - 1)
+    | st.floats(allow_nan=False)
+    | st.text(st.characters(blacklist_categories=("Cs",))),
+    lambda inner: (
+        st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4)
+    ),
+    max_leaves=12,
+)
+
+
+@given(_TOML_VALUES)
+def test_written_values_read_back_as_themselves(value):
+    # Any value TOML holds (control characters and non-ASCII keys included) survives a write.
+    assert tomllib.loads(f"x = {toml.dumps_value(value)}")["x"] == value
+
+
+def test_nan_and_values_toml_cannot_hold():
+    assert math.isnan(tomllib.loads(f"x = {toml.dumps_value(math.nan)}")["x"])
+    with pytest.raises(SpecError, match="a value TOML cannot hold"):
+        toml.dumps_value(object())

@@ -12,7 +12,9 @@ what was expected and what was found.
 
 from __future__ import annotations
 
+import json
 import math
+import re
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -206,3 +208,45 @@ def check_limit(
     if value > maximum:
         counted = f"{value} {what}".strip()
         raise SpecError(f"{counted}; at most {maximum} (settings.{limit})", source=source, key=key)
+
+
+# --- writing TOML --------------------------------------------------------------------------------
+
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def dumps_key(key: object) -> str:
+    """A TOML key: bare where TOML allows it, else a quoted string."""
+    text = str(key)
+    return text if _BARE_KEY.fullmatch(text) else dumps_value(text)
+
+
+def dumps_value(value: object) -> str:
+    """The TOML text of a value of the kinds TOML holds (boolean, integer, float, including
+    ``inf`` and ``nan``; string; array; inline table).
+
+    Strings are written with JSON's escapes, which are TOML's basic-string escapes too (control
+    characters as ``\\uXXXX``); a lone surrogate, which no UTF-8 file can hold, becomes U+FFFD.
+
+    Raises
+    ------
+    SpecError
+        For a value of another kind.
+    """
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        return ("inf" if value > 0 else "-inf") if math.isinf(value) else repr(value)
+    if isinstance(value, str):
+        text = json.dumps(value.encode("utf-8", "replace").decode("utf-8"), ensure_ascii=False)
+        return text.replace("\x7f", "\\u007f")  # DEL: JSON leaves it, TOML refuses it
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(dumps_value(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        inner = ", ".join(f"{dumps_key(k)} = {dumps_value(v)}" for k, v in value.items())
+        return "{ " + inner + " }"
+    raise SpecError("a value TOML cannot hold", got=value)

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests import tiny
 from tuner.cli import (
     EXIT_BAD_INPUT,
     EXIT_FAILED,
@@ -34,16 +35,9 @@ from tuner.cli import (
 ROOT = Path(__file__).resolve().parents[2]
 PUMA = str(ROOT / "problems" / "robots" / "puma560.toml")
 
-PROBLEM = """
-name = "tiny"
-[loops.main]
-plant = "K/(s*(s + 1))"
-parameters = { K = [1, 2] }
-qft = { stability = 1.5, controller = "pid" }
-evaluate = { horizon = 20, samples = 5 }
-[loops.main.reference.lead]
-controller = "0.5*(s + 0.2)/(s + 2)"
-[loops.main.reference.high]
+PROBLEM = (
+    tiny.PROBLEM
+    + """[loops.main.reference.high]
 controller = "40"
 [loops.tight]
 plant = "K/(s*(s + 1))"
@@ -51,6 +45,7 @@ parameters = { K = [1, 2] }
 qft = { stability = 0.9, controller = "pid" }
 evaluate = { horizon = 20, samples = 5 }
 """
+)
 PLAN = """
 name = "tiny-batch"
 problems = ["tiny.toml"]

@@ -11,6 +11,7 @@ import json
 
 import pytest
 
+from tests import tiny
 from tuner.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from tuner.cli.runs import EXIT_INTERNAL
 from tuner.errors import ExecutorLost
@@ -18,16 +19,7 @@ from tuner.harness.records import read_records
 from tuner.runs import batch
 from tuner.runs.sweep import trials
 
-PROBLEM = """
-name = "tiny"
-[loops.main]
-plant = "K/(s*(s + 1))"
-parameters = { K = [1, 2] }
-qft = { stability = 1.5, controller = "pid" }
-evaluate = { horizon = 20, samples = 5 }
-[loops.main.reference.lead]
-controller = "0.5*(s + 0.2)/(s + 2)"
-"""
+PROBLEM = tiny.PROBLEM
 PLAN = """
 name = "tiny-batch"
 problems = ["tiny.toml"]

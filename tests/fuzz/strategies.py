@@ -23,6 +23,9 @@ from hypothesis import HealthCheck, Phase, given, seed
 from hypothesis import settings as hsettings
 from hypothesis import strategies as st
 
+from tests import tiny
+from tuner import toml
+
 #: Where an executed payload would leave its trace: this environment variable, set to "1", or a
 #: file of this name in the working folder. Neither may ever appear.
 MARKER_ENV = "TUNER_FUZZ_EXECUTED"
@@ -407,30 +410,18 @@ def dumps_toml(table: dict[str, Any]) -> str:
 
 
 def _key(key: object) -> str:
-    return json.dumps(str(key), ensure_ascii=False)
+    return toml.dumps_key(key)
 
 
 def _value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
+    """TOML text of anything: the kinds TOML holds as themselves, anything else as its text."""
     if isinstance(value, dict):
         return "{" + ", ".join(f"{_key(k)} = {_value(v)}" for k, v in value.items()) + "}"
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_value(v) for v in value) + "]"
-    return _toml_string(str(value))
-
-
-def _toml_string(text: str) -> str:
-    """A TOML basic string: JSON's escapes, except that TOML has no surrogate escapes."""
-    return json.dumps(text.encode("utf-8", "replace").decode("utf-8"), ensure_ascii=False)
+    if isinstance(value, bool | int | float | str):
+        return toml.dumps_value(value)
+    return toml.dumps_value(str(value))
 
 
 # --- design files ------------------------------------------------------------------------------
@@ -479,16 +470,7 @@ def design_texts() -> st.SearchStrategy[str]:
 # --- plans and spaces --------------------------------------------------------------------------
 
 #: A problem beside the plan and space files: one uncertain gain, a |T| bound and a reference.
-TINY_PROBLEM = """
-name = "tiny"
-[loops.main]
-plant = "K/(s*(s + 1))"
-parameters = { K = [1, 2] }
-qft = { stability = 1.5, controller = "pid" }
-evaluate = { horizon = 20, samples = 5 }
-[loops.main.reference.lead]
-controller = "0.5*(s + 0.2)/(s + 2)"
-"""
+TINY_PROBLEM = tiny.PROBLEM
 TINY_FILE = "tiny.toml"
 
 _OVERRIDES = {"qft.stability": st.floats(1.1, 2), "qft.controller": st.sampled_from(_STRUCTURES),

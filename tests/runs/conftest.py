@@ -13,16 +13,9 @@ from pathlib import Path
 
 import pytest
 
-PROBLEM = """
-name = "tiny"
-[loops.main]
-plant = "K/(s*(s + 1))"
-parameters = { K = [1, 2] }
-qft = { stability = 1.5, controller = "pid" }
-evaluate = { horizon = 20, samples = 5 }
-[loops.main.reference.lead]
-controller = "0.5*(s + 0.2)/(s + 2)"
-"""
+from tests import tiny
+
+PROBLEM = tiny.PROBLEM
 
 #: A plan of four tasks: QFT (one start, no descent) and the reference, at two |T| bounds.
 PLAN = """

@@ -14,7 +14,6 @@ ratio of the residual to the noise (about 1 when the model explains all but the 
 from __future__ import annotations
 
 import math
-import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -25,7 +24,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares
 
-from tuner import files, names, settings
+from tuner import files, names, settings, toml
 from tuner.errors import SpecError
 from tuner.robot.model import Robot
 from tuner.spec import problem as problem_mod
@@ -312,9 +311,11 @@ def problem_text(
     if specs is not None:
         lines.append(f"# Specs copied from {specs}.")
     lines += [
-        f"name = {_toml_value(identification.robot + IDENTIFIED)}",
+        f"name = {toml.dumps_value(identification.robot + IDENTIFIED)}",
         "description = "
-        + _toml_value(f"Joint plants of {identification.robot} identified from step responses"),
+        + toml.dumps_value(
+            f"Joint plants of {identification.robot} identified from step responses"
+        ),
     ]
     for joint in identification.joints:
         lines += ["", *_loop_lines(identification, joint, template)]
@@ -358,7 +359,9 @@ def _loop_lines(identification: Identification, joint: int, template: Mapping) -
     for key in _SPEC_TABLES:
         if key in tables:
             lines += ["", f"[loops.{name}.{key}]"]
-            lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in tables[key].items()]
+            lines += [
+                f"{toml.dumps_key(k)} = {toml.dumps_value(v)}" for k, v in tables[key].items()
+            ]
     return lines
 
 
@@ -371,30 +374,3 @@ def _template_loops(specs: str | Path) -> dict[str, Any]:
 
 def _number(value: float) -> str:
     return repr(float(value))
-
-
-def _toml_key(key: str) -> str:
-    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else _toml_value(key)
-
-
-def _toml_value(value: object) -> str:
-    """TOML text of a value read from TOML (string, number, boolean, array, inline table)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        escaped = value.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
-        return f'"{escaped}"'
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return _number(value)
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    if isinstance(value, Mapping):
-        inner = ", ".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items())
-        return "{ " + inner + " }"
-    raise SpecError("a value TOML cannot hold", got=value)
