@@ -321,8 +321,8 @@ def markdown(result: dict) -> str:
         f"hypothesis {result['versions']['hypothesis']}; corpus SHA-256 "
         f"`{result['corpus_sha256'][:16]}`).\n",
         f"{result['problems']} problem files and {result['designs']} design files (the audit's "
-        f"oversized inputs among them) through the API, every {result['cli_every']}th and "
-        f"the oversized ones also through the command line; {result['workers']} workers, each "
+        f"oversized inputs among them) through the API, and {_cli_share(result['cli_every'])} "
+        f"also through the command line; {result['workers']} workers, each "
         f"capped at {result['memory_gb']:g} GB of address space, {result['timeout']:g} s per file. "
         f"Wall time {result['seconds']:.0f} s.\n",
         "| files | " + " | ".join(OUTCOMES) + " |",
@@ -342,6 +342,11 @@ def markdown(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _cli_share(every: int) -> str:
+    """Which files went through the command line, in words."""
+    return "every one" if every == 1 else f"every {every}th and the oversized ones"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--problems", type=int, default=10_000, help="problem files")
@@ -350,7 +355,7 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--timeout", type=float, default=5.0, help="seconds per file")
     parser.add_argument("--memory-gb", type=float, default=2.0, help="address space per worker")
-    parser.add_argument("--cli-every", type=int, default=10, help="every Nth file via the CLI")
+    parser.add_argument("--cli-every", type=int, default=1, help="every Nth file via the CLI")
     parser.add_argument("--out", type=Path, help="folder for fuzz.{json,md}")
     args = parser.parse_args(argv)
     tic = time.perf_counter()
