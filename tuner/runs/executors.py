@@ -129,15 +129,11 @@ def on_dask(
         )
     try:
         address = cluster.scheduler_address if cluster is not None else scheduler
-        client = Client(address)
-        lost = False
-        try:
-            yield from dask_results(client, function, items, address)
-        except ExecutorLost:
-            lost = True
-            raise
-        finally:
-            with quiet_client(lost):
+        with quiet_distributed():
+            client = Client(address)
+            try:
+                yield from dask_results(client, function, items, address)
+            finally:
                 client.close()
     finally:
         if cluster is not None:
@@ -169,8 +165,12 @@ def dask_results(
             result = future.result()
             finished += 1
             yield result
-    except concurrent.futures.CancelledError as exc:  # only this function cancels, at its end
-        if getattr(exc, "reason", SCHEDULER_LOST) != SCHEDULER_LOST and client.status == "running":
+    except (concurrent.futures.CancelledError, OSError) as exc:
+        # Only this function cancels (at its end), so a cancelled future means a lost scheduler;
+        # so does a communication error (distributed's CommClosedError is an OSError), unless
+        # the client still runs and the error is a task's own.
+        lost_reason = getattr(exc, "reason", SCHEDULER_LOST) == SCHEDULER_LOST
+        if client.status == "running" and not (lost_reason or _comm_error(exc)):
             raise
         raise ExecutorLost(
             f"lost the connection to the Dask scheduler {address} "
@@ -178,21 +178,33 @@ def dask_results(
         ) from None
     finally:
         if client.status == "running":
-            client.cancel(futures)
+            with contextlib.suppress(OSError):  # the scheduler may be gone meanwhile
+                client.cancel(futures)
+
+
+def _comm_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is distributed's own communication error."""
+    from distributed.comm.core import CommClosedError
+
+    return isinstance(exc, CommClosedError)
 
 
 @contextlib.contextmanager
-def quiet_client(lost: bool) -> Iterator[None]:
-    """Closing a client that lost its scheduler: distributed logs the cancelled reconnection
-    with a traceback (at error level), which would bury the one line that says what happened."""
-    logger = logging.getLogger("distributed.client")
-    before = logger.level
-    if lost:
+def quiet_distributed() -> Iterator[None]:
+    """While tuner's Dask client runs, distributed's loggers say nothing below CRITICAL: a lost
+    scheduler makes them log every reconnection attempt and the closing client with tracebacks
+    at error level, which would bury the one line tuner prints (:class:`ExecutorLost`); what a
+    task did is in its records."""
+    names = [n for n in list(logging.root.manager.loggerDict) if n.split(".")[0] == "distributed"]
+    loggers = [logging.getLogger(name) for name in {"distributed", *names}]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
         logger.setLevel(logging.CRITICAL)
     try:
         yield
     finally:
-        logger.setLevel(before)
+        for logger, level in zip(loggers, levels, strict=True):
+            logger.setLevel(level)
 
 
 def on_processes(target: Callable[[Any], None], items: Sequence[Any], name: str) -> None:
