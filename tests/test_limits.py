@@ -178,6 +178,16 @@ PAST_PROBLEMS = [
         "loops.box.qft.frequencies",
     ),
     past(
+        "MIN_FREQUENCY",  # the fuzz run's: a band from 5e-324 rad/s left the certificate's grid
+        LIMITED + box_loop(1) + "[loops.box.qft]\nstability = { bound = 1.3, from = 5e-324 }\n",
+        "loops.box.qft.stability.from",
+    ),
+    past(
+        "MIN_FREQUENCY",
+        LIMITED + box_loop(1) + "[loops.box.qft]\nstability = 1.3\nfrequencies = [1, 1e12]\n",
+        "loops.box.qft.frequencies",
+    ),
+    past(
         "MAX_LEAD_LAG",
         LIMITED + box_loop(1) + "[loops.box.qft]\nstability = 1.3\ncontroller = { structure = "
         f"'lead-lag', zeros = 1, poles = {settings.MAX_LEAD_LAG + 1} }}\n",

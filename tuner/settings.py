@@ -42,6 +42,10 @@ MAX_SAMPLES = 10_000
 #: Design frequencies a ``[qft] frequencies`` list may name (a QFT design uses about ten; each
 #: adds a template and its bounds to the NLP).
 MAX_FREQUENCIES = 200
+#: Frequencies a problem file may name (rad/s): a band's nonzero `from` and finite `up_to`, and
+#: every ``[qft] frequencies`` entry. Wider than any physical loop by decades; beyond it, the grids
+#: the certificate spans around them (decades wider again) leave floating point.
+MIN_FREQUENCY, MAX_FREQUENCY = 1e-9, 1e9
 #: Rows a full parameter grid may have (points^k): above it, a grid takes fewer points per axis
 #: (never fewer than 2, the corners), so a figure's templates stay below a few hundred MB.
 MAX_GRID_ROWS = 100_000

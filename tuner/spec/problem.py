@@ -284,9 +284,23 @@ def _band(table: Table, default_high: float = math.inf) -> Band:
     high = table.number("up_to", default=default_high, positive=True)
     if low < 0:
         raise table.error("from", "wrong value", expected="a frequency >= 0", got=low)
+    if low != 0:
+        _check_frequency(table, "from", low)
+    if high != math.inf:
+        _check_frequency(table, "up_to", high)
     if not low < high:
         raise table.error("up_to", "`from < up_to` must hold", got={"from": low, "up_to": high})
     return Band(low, high)
+
+
+def _check_frequency(table: Table, key: str, value: float) -> None:
+    """Refuse a frequency outside ``settings.MIN_FREQUENCY`` .. ``MAX_FREQUENCY``, naming them."""
+    low, high = settings.MIN_FREQUENCY, settings.MAX_FREQUENCY
+    if not low <= value <= high:
+        raise table.error(
+            key, "frequency out of range (settings.MIN_FREQUENCY, MAX_FREQUENCY)",
+            expected=f"a frequency in [{low:g}, {high:g}] rad/s", got=value,
+        )  # fmt: skip
 
 
 def _fixed_expression(table: Table, name: str, required: bool = False) -> Expression | None:
@@ -346,6 +360,8 @@ def _qft_options(table: Table) -> QFTDefaults:
         toml.check_limit(len(raw), "MAX_FREQUENCIES", source=table.source,
                          key=table.key("frequencies"), what="frequencies")  # fmt: skip
         frequencies = tuple(sorted({table.as_number("frequencies", v, positive=True) for v in raw}))
+        for value in frequencies:
+            _check_frequency(table, "frequencies", value)
     controller = None
     raw = table.raw("controller")
     if raw is not None:
