@@ -79,7 +79,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/hinf_robust.py --out results/benchmarks
 
 # The fuzz run (issue 21): 10,000 hostile problem files and 1,000 design files through the API and
-# the command line, two workers capped at 2 GB, 5 s per file (about 2.5 min on two cores);
+# the command line, two workers capped at 2 GB, 5 s per file (about 4 min on two cores);
 # counts in results/benchmarks/fuzz.md. `make test` runs the same strategies at a bounded size.
 fuzz: $(STAMP)
 	$(BIN)/python benchmarks/fuzz.py --out results/benchmarks

@@ -18,7 +18,7 @@ MemoryError, or a worker killed by a signal). The first few distinct tracebacks 
 the file that gave them.
 
 Regenerate: ``.venv/bin/python benchmarks/fuzz.py --out results/benchmarks`` (10,000 problem files
-and 1,000 design files, seed 21: about 2.5 min on two cores).
+and 1,000 design files, seed 21: about 4 min on two cores).
 """
 
 from __future__ import annotations
