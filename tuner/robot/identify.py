@@ -351,9 +351,9 @@ def _loop_lines(identification: Identification, joint: int, template: Mapping) -
     lines += [
         f"[loops.{name}]",
         'plant = "K/(s*(T*s + 1))"',
-        f"parameters = {{ K = [{_number(k[0])}, {_number(k[1])}], "
-        f"T = [{_number(t[0])}, {_number(t[1])}] }}",
-        f"nominal = {{ K = {_number(k[0])}, T = {_number(t[0])} }}",
+        f"parameters = {{ K = [{toml.dumps_value(float(k[0]))}, {toml.dumps_value(float(k[1]))}], "
+        f"T = [{toml.dumps_value(float(t[0]))}, {toml.dumps_value(float(t[1]))}] }}",
+        f"nominal = {{ K = {toml.dumps_value(float(k[0]))}, T = {toml.dumps_value(float(t[0]))} }}",
     ]
     tables = template.get(name) or next(iter(template.values()), {})
     for key in _SPEC_TABLES:
@@ -370,7 +370,3 @@ def _template_loops(specs: str | Path) -> dict[str, Any]:
     problem_mod.load(specs)
     with open(specs, "rb") as stream:
         return tomllib.load(stream)["loops"]
-
-
-def _number(value: float) -> str:
-    return repr(float(value))
