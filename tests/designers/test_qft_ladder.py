@@ -22,7 +22,7 @@ from tuner.designers import designer
 from tuner.designers.qft.design_set import design_frequencies
 from tuner.designers.qft.designer import resolved
 from tuner.designers.qft.initial import reduced_starts
-from tuner.designers.qft.ladder import relaxed, rungs
+from tuner.designers.qft.ladder import climbed, relaxed, rungs
 from tuner.designers.qft.nlp import Unstabilisable, routh_pivots
 from tuner.designers.qft.options import QFTOptions
 from tuner.designers.qft.structures import Formulation
@@ -156,6 +156,30 @@ def test_the_budget_returns_the_best_so_far():
     # nothing new starts after the budget: one rung's last solve and certificate at most
     assert elapsed < budget + 20
     assert math.isfinite(record.timings["total"])
+
+
+@pytest.mark.parametrize("fair", [True, False])
+def test_each_rung_gets_an_equal_share_of_the_budget_left(fair):
+    # Six rungs (pid, pid-filter, lead-lag 1..4) under a 60 s budget: with the fair share each
+    # rung's direct design may start nothing new after (time left) / (rungs left), so a slow
+    # rung that cannot meet the specs leaves the richer ones their turn; without it, the whole
+    # budget. (The attempt refuses at once: the deadlines handed out are what is tested.)
+    loop = _loop({**ACC, "qft": {"stability": 2.25}})
+    options = resolved(loop, QFTOptions(fair_share=fair))
+    budget = 60.0
+    deadline = time.monotonic() + budget
+    handed = []
+
+    def attempt(inner, chosen, seed, until):
+        handed.append((until - time.monotonic(), deadline - time.monotonic()))
+        return QFT.refusal(inner, chosen, Status.INFEASIBLE, "refused by the test", stage="test")
+
+    climbed(QFT, loop, options, deadline, attempt)
+    assert len(handed) == len(rungs(loop, options)) == 6
+    for k, (share, left) in enumerate(handed):
+        expected = left / (len(handed) - k) if fair else left
+        assert share == pytest.approx(expected, abs=0.05)
+        assert share <= left + 1e-3  # the two clock readings are microseconds apart
 
 
 def _library(name: str):

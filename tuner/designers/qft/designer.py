@@ -10,7 +10,9 @@ design returned is judged by the full one, and if it fails there, the exchange g
 A loop's time-domain specs are met by exchange on the certificate's verdict
 (:func:`~tuner.designers.exchange.time_exchange`): a peak effort becomes the NLP's bound on
 ``|C(inf) F(inf)|`` (``options.effort_bound``), tightened while the certificate finds the step's
-peak effort too high; a steady-state error under an input disturbance forces integral action.
+peak effort too high; a steady-state error under an input disturbance forces integral action;
+a settling time (and overshoot) of a loop without a tracking band becomes a tracking band, the
+QFT tracking models (:mod:`~tuner.designers.qft.tracking_model`), tightened while a step fails.
 
 Without a prefilter structure given, a loop with a tracking spec gets the simplest that
 certifies: first order, then second order; a second-order design that does not certify is tried
@@ -29,6 +31,7 @@ import numpy as np
 
 from tuner.designers.base import NO_CONTROLLER, Designer, Stopwatch
 from tuner.designers.exchange import time_exchange
+from tuner.designers.qft import tracking_model
 from tuner.designers.qft.design_set import initial_set
 from tuner.designers.qft.initial import reduced_starts
 from tuner.designers.qft.ladder import climbed
@@ -66,10 +69,13 @@ def design(designer: Designer, loop: Loop, options: QFTOptions) -> Design:
     deadline = None if options.budget is None else time.monotonic() + options.budget
     scaling = scaling_of(loop, options)
 
-    def attempt(inner: Loop, chosen: QFTOptions, seed: Design | None) -> Design:
-        return _structures(designer, inner, _for_time_specs(loop, chosen), deadline, seed)
+    def attempt(
+        inner: Loop, chosen: QFTOptions, seed: Design | None, until: float | None
+    ) -> Design:
+        return _structures(designer, inner, _for_time_specs(loop, chosen), until, seed)
 
     def solve(inner: Loop, factors: Mapping[str, float]) -> Design:
+        inner = tracking_model.modelled(inner, loop, options.tracking_model, factors)
         bound = options.effort_bound
         if bound is None and loop.time.peak_effort is not None:
             bound = loop.time.peak_effort / loop.time.reference
@@ -77,15 +83,21 @@ def design(designer: Designer, loop: Loop, options: QFTOptions) -> Design:
             bound *= factors.get("peak_effort", 1.0)
         chosen = options.replace(effort_bound=bound)
         if scaling is None:
-            return climbed(designer, inner, chosen, deadline, attempt)
-        record = climbed(designer, scaled_loop(inner, scaling), scaled_options(chosen, scaling),
-                         deadline, attempt)  # fmt: skip
-        return _unscaled(designer, inner, chosen, record, scaling)
+            record = climbed(designer, inner, chosen, deadline, attempt)
+        else:
+            record = climbed(designer, scaled_loop(inner, scaling),
+                             scaled_options(chosen, scaling), deadline, attempt)  # fmt: skip
+            record = _unscaled(designer, inner, chosen, record, scaling)
+        return tracking_model.noted(record, inner) if tracking_model.applies(loop) else record
 
     # Tightening |T| <= M to 1 + (M - 1) f was tried as a proxy of overshoot on the seed
     # problem's joint 1 and did not move the design (|T| peaks below M already; the overshoot
-    # of F T lies inside the tracking band): overshoot and settling time are judged only.
-    return time_exchange(designer, loop, options.time, solve, {"peak_effort"})
+    # of F T lies inside the tracking band): with a band of its own, a loop's overshoot and
+    # settling time are judged only; without one, they become a tracking model.
+    proxies = {"peak_effort"}
+    if tracking_model.applies(loop):
+        proxies.update(tracking_model.PROXIED)
+    return time_exchange(designer, loop, options.time, solve, proxies)
 
 
 def _unscaled(

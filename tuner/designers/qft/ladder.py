@@ -26,7 +26,11 @@ a miss (infeasible, and said to be a near miss); before it is returned, the rung
 more from it with the design margin raised past the miss.
 
 **Budget.** Nothing new starts once ``options.budget`` seconds are spent (``deadline``); the
-best design so far is returned, with ``details["budget_exhausted"]``.
+best design so far is returned, with ``details["budget_exhausted"]``. With ``options.fair_share``
+each rung's direct design starts nothing new once it has spent an equal share of what is left
+(the time left over the rungs not yet tried): a slow rung that cannot meet the specs (the PID
+rungs of Åström-Hägglund's oscillatory P9, about 20 s each) does not starve the richer ones; what
+a rung leaves over goes to the rungs after it and to the continuation.
 """
 
 from __future__ import annotations
@@ -49,9 +53,10 @@ from tuner.report.texts import plant_text
 from tuner.spec.problem import Loop
 from tuner.spec.specs import ControllerStructure, MagnitudeSpec, TrackingSpec
 
-#: ``attempt(loop, options, seed)``: the design of ``loop`` with the structure of ``options``
-#: (every prefilter structure tried), warm-started from ``seed`` (a design of that structure).
-Attempt = Callable[[Loop, QFTOptions, Design | None], Design]
+#: ``attempt(loop, options, seed, deadline)``: the design of ``loop`` with the structure of
+#: ``options`` (every prefilter structure tried), warm-started from ``seed`` (a design of that
+#: structure), starting nothing new after ``deadline`` (``time.monotonic()``; None: never).
+Attempt = Callable[[Loop, QFTOptions, Design | None, float | None], Design]
 
 
 def rungs(loop: Loop, options: QFTOptions) -> list[ControllerStructure]:
@@ -101,11 +106,12 @@ def climbed(
     tried: list[dict[str, Any]] = []
     records: list[Design] = []
     structures = rungs(loop, options)
-    for structure in structures:
+    for k, structure in enumerate(structures):
         if tried and expired(deadline):
             break
         chosen = options.replace(controller=structure)
-        record = _attempted(designer, loop, chosen, None, attempt)
+        share = _share(deadline, len(structures) - k) if options.fair_share else deadline
+        record = _attempted(designer, loop, chosen, None, attempt, share)
         record, log = _near_miss_retried(designer, loop, chosen, deadline, attempt, record)
         tried.append(_entry(structure, record, log))
         records.append(record)
@@ -123,6 +129,15 @@ def climbed(
         if record.certified:
             break
     return _summarised(best, tried, deadline, time.perf_counter() - start)
+
+
+def _share(deadline: float | None, rungs_left: int) -> float | None:
+    """The deadline of a rung's direct design: an equal share of the time left over the
+    ``rungs_left`` rungs not yet tried (None without a budget)."""
+    if deadline is None:
+        return None
+    now = time.monotonic()
+    return now + max(deadline - now, 0.0) / rungs_left
 
 
 def _entry(structure: ControllerStructure, record: Design, log: list) -> dict[str, Any]:
@@ -162,18 +177,20 @@ def _near_miss_retried(
         return record, []
     margin = 2 * (options.exchange.margin_db + miss)
     tighter = options.replace(exchange={**options.exchange.to_dict(), "margin_db": margin})
-    retry = _attempted(designer, loop, tighter, record, attempt)
+    retry = _attempted(designer, loop, tighter, record, attempt, deadline)
     entry = {"design_margin_db": margin, "status": str(retry.status),
              "seconds": retry.timings.get("total")}  # fmt: skip
     return (retry if closer(retry, record) else record), [entry]
 
 
 def _attempted(
-    designer: Designer, loop: Loop, options: QFTOptions, seed: Design | None, attempt: Attempt
-) -> Design:
-    """``attempt``, or the refusal of a structure that cannot stabilise the plant."""
+    designer: Designer, loop: Loop, options: QFTOptions, seed: Design | None, attempt: Attempt,
+    deadline: float | None,
+) -> Design:  # fmt: skip
+    """``attempt`` (nothing new after ``deadline``), or the refusal of a structure that cannot
+    stabilise the plant."""
     try:
-        return attempt(loop, options, seed)
+        return attempt(loop, options, seed, deadline)
     except Unstabilisable as exc:
         reason = (f"the {options.controller.describe()} structure cannot stabilise the plant "
                   f"{plant_text(exc.parameters)}: {exc}")  # fmt: skip
@@ -197,7 +214,7 @@ def _continued(
     for relaxation in levels:
         if expired(deadline):
             return None, log
-        record = _attempted(designer, relaxed(loop, relaxation), options, seed, attempt)
+        record = _attempted(designer, relaxed(loop, relaxation), options, seed, attempt, deadline)
         log.append({"relaxed_db": relaxation, "status": str(record.status),
                     "seconds": record.timings.get("total")})  # fmt: skip
         # Continue from the last design certified on its relaxed specs; until there is one,

@@ -177,6 +177,24 @@ class ContinuationOptions(Options):
 
 
 @dataclass(frozen=True)
+class TrackingModelOptions(Options):
+    """The tracking band a loop's step specs become where it sets a settling time and no band
+    of its own (``tracking_model.py``)."""
+
+    speed_ratio: float = option(
+        2.0, help="the fastest model's natural frequency times the slowest's time constant (> 1: "
+        "the band's width; also its top frequency, over that time constant)",
+    )  # fmt: skip
+    overshoot: float = option(
+        20.0, help="percent overshoot of the fastest model where the loop limits none"
+    )
+
+    def __post_init__(self) -> None:
+        require(self.speed_ratio > 1, "speed_ratio > 1", "speed_ratio", self.speed_ratio)
+        require(0 <= self.overshoot < 100, "0 <= overshoot < 100", "overshoot", self.overshoot)
+
+
+@dataclass(frozen=True)
 class ScalingOptions(Options):
     """Normalised design (``scaling.py``): ``s = w0 s'`` with ``w0`` the loop's reference
     frequency and the plant divided by its signed gain there, where ``w0`` or that gain lies
@@ -256,6 +274,10 @@ class QFTOptions(Options):
         "(default: the loop's [time] peak_effort / reference, tightened by the time exchange)",
     )  # fmt: skip
     time: TimeOptions = option(TimeOptions(), help="the exchange of the loop's [time] specs")
+    tracking_model: TrackingModelOptions = option(
+        TrackingModelOptions(), help="the tracking band designed for where a loop limits its "
+        "step's settling time (and overshoot) and sets no band",
+    )  # fmt: skip
     escalate: bool | None = option(
         None, help="escalate the controller structure while it cannot meet the specs (gain, "
         "pid, pid-filter, lead-lag of order 1 .. max_order), from the structure used as the "
@@ -277,6 +299,11 @@ class QFTOptions(Options):
     budget: float | None = option(
         40.0, help="seconds a loop's design may take: the ladder, the continuation and the "
         "multi-start start nothing new after it and return the best design so far (null: none)",
+    )  # fmt: skip
+    fair_share: bool = option(
+        True, help="each rung's direct design starts nothing new once it has spent an equal "
+        "share of the budget left (over the rungs not yet tried): a slow rung that cannot meet "
+        "the specs does not starve the richer ones",
     )  # fmt: skip
     scaling: ScalingOptions = option(
         ScalingOptions(), help="normalised frequency and magnitude, and the plant's sign"
