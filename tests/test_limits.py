@@ -108,12 +108,13 @@ def folder(tmp_path_factory) -> Path:
     "args",
     [
         ("check", "{problem}"),
-        # Verification of the MAX_PARAMETERS box: 2^8 corners and 9,200 edge points.
+        # Verification of the MAX_PARAMETERS box: capped corners, axis points and the worst-case
+        # search (more than settings.VERIFY_ENUMERATE_UP_TO parameters).
         ("verify", "{problem}", "--loop", "box", "--design", "r"),
         ("verify", "{problem}", "--loop", "order", "--design", "r"),
         ("verify", "{problem}", "--loop", "order", "--design", "{design}"),
         ("evaluate", "{problem}", "--loop", "pid", "--design", "r"),
-        # The QFT designer's templates and constraints over every corner and edge of the box.
+        # The QFT designer's templates and constraints over the box (axis points beyond 4).
         ("design", "{problem}", "--loop", "design", "--starts", "1"),
     ],
     ids=[

@@ -23,12 +23,12 @@ COEFF_ZERO_RTOL = 1e-12
 # file can ask for, is checked at load with an error that names it, and leaves the committed
 # problems, plans and designs (at most 2 uncertain parameters, plant order 16, 100 samples) far
 # inside. tests/test_limits.py runs each one at its maximum under a 2 GB address-space cap.
-#: Uncertain parameters per loop (fixed ones are free). The certificate checks every corner and
-#: every edge of the box, 2^k + k 2^(k-1) (EDGE_POINTS - 2) plants, and the QFT designer every
-#: corner and edge too: for k = 8, 9,500 plants, verified in 3 s and 0.3 GB, designed in 23 s
-#: within 2 GB; for k = 10, 47,000 plants (8 s, 1 GB to verify), and the QFT designer's
-#: constraints no longer fit in 2 GB.
-MAX_PARAMETERS = 8
+#: Uncertain parameters per loop (fixed ones are free). Up to VERIFY_ENUMERATE_UP_TO the
+#: certificate checks every corner and edge of the box (2^k + k 2^(k-1) (EDGE_POINTS - 2)
+#: plants), beyond it a capped set and a worst-case search (about 1,000 plants at k = 12);
+#: the QFT designer's templates are corners and edges up to 4 parameters, beyond them the 2k
+#: axis points and what the exchange adds.
+MAX_PARAMETERS = 12
 #: Degree of a plant's numerator and denominator (after the expression is expanded), and of a
 #: controller's or prefilter's (design files, reference designs). The step responses of the
 #: [time] specs cost about (plant + controller order)^3 per plant: order 16 on order 16 verifies
@@ -73,8 +73,7 @@ MAX_INTEGER = 2**63 - 1
 COEFF_MAX_MAGNITUDE = 1e150
 COEFF_MIN_MAGNITUDE = 1e-150
 #: At load, a plant's denominator must keep its degree over the box: checked at every corner for
-#: up to this many uncertain parameters (every problem file, as long as MAX_PARAMETERS is not
-#: raised above it); for more (a family checked from code), at the nominal point, the 2k axis
+#: up to this many uncertain parameters; for more, at the nominal point, the 2k axis
 #: ends, a greedy descent over corners towards the leading coefficient's least magnitude and
 #: LOAD_CHECK_SAMPLES Latin-hypercube draws (at most k^2 + 5k + 258 plants evaluated: 594 for
 #: k = 16, where the corners were 65,536).
@@ -115,6 +114,20 @@ VERIFY_REFINE_PEAKS = 12
 VERIFY_REFINE_ITERATIONS = 40
 #: Local worst points that miss a spec, reported per spec (where a designer should look).
 VERIFY_REPORT_VIOLATIONS = 8
+#: Boxes of up to this many uncertain parameters are sampled at every corner and along every
+#: edge (1 + 2^n + 9 n 2^(n-1) plants before the random draw: 1353 at n = 5, 47 705 at n = 10);
+#: larger ones at a capped set and the worst-case search (tuner.certificate.worst_case).
+VERIFY_ENUMERATE_UP_TO = 5
+#: Corners of a capped set: all up to this many, else this many drawn from the seed.
+VERIFY_CORNER_CAP = 256
+#: Worst-case search: starts per score (the samples nearest failing), pattern moves per start,
+#: every how many grid frequencies it scores on, its first step and the step it stops below
+#: (fractions of each parameter's range).
+VERIFY_SEARCH_STARTS = 8
+VERIFY_SEARCH_STEPS = 12
+VERIFY_SEARCH_STRIDE = 4
+VERIFY_SEARCH_FIRST_STEP = 0.25
+VERIFY_SEARCH_LEAST_STEP = 1 / 64
 #: A closed-loop pole counts as stable when Re(p) < -STABILITY_RTOL * max(1, |p|).
 STABILITY_RTOL = 1e-9
 #: A design past its time budget (tuner.harness.run.time_limit, a batch or library plan's

@@ -15,15 +15,15 @@ import dataclasses
 import numpy as np
 
 from tuner import settings
-from tuner.certificate import lft
+from tuner.certificate import lft, worst_case
 from tuner.certificate.checks import checks_of
+from tuner.certificate.closed import closed_loop_poles
 from tuner.certificate.refine import envelopes, refine, unbounded, worst
 from tuner.certificate.results import Certificate, Scope, StabilityResult
 from tuner.certificate.time import time_results
 from tuner.designs import Design
 from tuner.lti import poly
 from tuner.lti.grid import crossover_grid
-from tuner.lti.loops import characteristic, rational_plant
 from tuner.lti.tf import Rational
 from tuner.spec.plant import Samples
 from tuner.spec.problem import Loop
@@ -65,7 +65,7 @@ def verify(
         is met.
     """
     scope = Scope(scope)
-    samples = loop.plant.dense(random_samples, seed)
+    samples, sample_info = _samples(loop, design, random_samples, seed, points, scope)
     plant = loop.plant.evaluate(samples)
     stability = _stability(plant, design, samples)
     if loop.hinf.generalized is not None:
@@ -85,29 +85,42 @@ def verify(
     ) + time_results(loop, design, plant, samples)
     passed = stability.passed and all(s.passed for s in specs if s.passed is not None)
     grid_info = {"points": int(w.size), "low": float(w[0]), "high": float(w[-1])}
-    sample_info = {
-        "count": len(samples),
-        "random": random_samples,
-        "seed": seed,
-        "kinds": "nominal, corners, edges, random",
-    }
     return Certificate(passed, stability, specs, grid_info, sample_info, scope)
+
+
+def _samples(
+    loop: Loop, design: Design, random_samples: int, seed: int, points: int, scope: Scope
+) -> tuple[Samples, dict]:
+    """The certificate's plant samples and what they are: nominal, corners, edges and the random
+    draw for a box of up to ``settings.VERIFY_ENUMERATE_UP_TO`` parameters; beyond, a capped set
+    (nominal, axis points, ``settings.VERIFY_CORNER_CAP`` corners, the random draw) and the
+    plants the worst-case search ends at from it (:mod:`.worst_case`), its budget stated."""
+    family = loop.plant
+    info = {"random": random_samples, "seed": seed}
+    if len(family.uncertain) <= settings.VERIFY_ENUMERATE_UP_TO:
+        samples = family.dense(random_samples, seed)
+        return samples, {"count": len(samples), **info,
+                         "kinds": "nominal, corners, edges, random"}  # fmt: skip
+    capped = family.capped(random_samples, seed, settings.VERIFY_CORNER_CAP)
+    plant = family.evaluate(capped)
+    budget = worst_case.Budget()
+    w = grid(plant, design, loop, points, scope)[:: budget.stride]
+    checks = [c for c in checks_of(loop, design, plant, scope) if c.decides and not c.unbounded]
+    scores = [worst_case.pole_score(design), worst_case.spec_score(checks, design, w)]
+    found = worst_case.worst_plants(family, capped, scores if checks else scores[:1], budget)
+    samples = capped.concat(found).unique()
+    kinds = (f"nominal, axis points, corners (at most {settings.VERIFY_CORNER_CAP}), random, "
+             "worst-case search")  # fmt: skip
+    search = {**budget.to_dict(), "found": len(found)}
+    return samples, {"count": len(samples), **info, "kinds": kinds, "search": search}
 
 
 # --- stability ---------------------------------------------------------------------------------
 
 
 def _stability(plant: Rational, design: Design, samples: Samples) -> StabilityResult:
-    num, den = rational_plant(plant)
-    closed = characteristic(num, den, design.controller)
-    ill_posed = ~closed.well_posed
-    characteristic_polynomial = closed.polynomial
-    stable = np.zeros(len(samples), dtype=bool)
-    real = np.full(len(samples), np.inf)
-    good = ~ill_posed
-    if np.any(good):
-        stable[good] = poly.hurwitz(characteristic_polynomial[good])
-        real[good] = poly.roots(characteristic_polynomial[good]).real.max(axis=1, initial=-np.inf)
+    poles = closed_loop_poles(plant.broadcast_to(len(samples)), design)
+    stable, real, ill_posed = poles.stable, poles.rightmost, ~poles.well_posed
     prefilter_stable = True
     if design.prefilter is not None:
         prefilter_stable = bool(poly.hurwitz([design.prefilter.den])[0])

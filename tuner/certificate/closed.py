@@ -1,13 +1,17 @@
-"""The closed loops of a batch of plants on a frequency grid, each function computed once."""
+"""The closed loops of a batch of plants: on a frequency grid, each function computed once; and
+their poles."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
 from tuner.designs import Design
+from tuner.lti import poly
+from tuner.lti.loops import characteristic, rational_plant
 from tuner.lti.response import LoopResponse
 from tuner.lti.tf import Rational
 
@@ -77,3 +81,29 @@ _FUNCTIONS: dict[str, Callable[[Closed], np.ndarray]] = {
 def take(plant: Rational, index: slice, rows: int) -> Rational:
     full = plant.broadcast_to(rows)
     return Rational(full.num[index], full.den[index], full.delay[index])
+
+
+@dataclass(frozen=True)
+class Poles:
+    """Per plant of a batch: whether its loop is well posed, stable, and the real part of its
+    rightmost closed-loop pole (inf where not well posed)."""
+
+    well_posed: np.ndarray
+    stable: np.ndarray
+    rightmost: np.ndarray
+
+
+def closed_loop_poles(plant: Rational, design: Design) -> Poles:
+    """The closed-loop poles of a plant batch under ``design``'s controller (dead times by
+    Padé), judged per plant."""
+    rows = plant.rows
+    num, den = rational_plant(plant.broadcast_to(rows))
+    closed = characteristic(num, den, design.controller)
+    polynomial = np.broadcast_to(closed.polynomial, (rows, closed.polynomial.shape[1]))
+    good = np.broadcast_to(closed.well_posed, (rows,))
+    stable = np.zeros(rows, dtype=bool)
+    real = np.full(rows, np.inf)
+    if np.any(good):
+        stable[good] = poly.hurwitz(polynomial[good])
+        real[good] = poly.roots(polynomial[good]).real.max(axis=1, initial=-np.inf)
+    return Poles(good, stable, real)

@@ -124,13 +124,19 @@ class UncertainPlant:
         highs = np.array([p.high for p in self.parameters], dtype=float)
         return lows, highs
 
-    def _from_unit(self, unit: np.ndarray) -> Samples:
-        """Map points of the unit cube over the uncertain axes into the box."""
+    def from_unit(self, unit: np.ndarray) -> Samples:
+        """Map points of the unit cube over the uncertain axes (rows) into the box."""
         lows, highs = self._lows_highs()
         values = np.tile(lows, (unit.shape[0], 1))
         axes = [j for j, p in enumerate(self.parameters) if not p.fixed]
         values[:, axes] = lows[axes] + unit * (highs[axes] - lows[axes])
         return Samples(self.names, values)
+
+    def unit_of(self, samples: Samples) -> np.ndarray:
+        """The samples as points of the unit cube over the uncertain axes (rows)."""
+        lows, highs = self._lows_highs()
+        axes = [j for j, p in enumerate(self.parameters) if not p.fixed]
+        return (samples.values[:, axes] - lows[axes]) / (highs[axes] - lows[axes])
 
     def nominal_sample(self) -> Samples:
         """The nominal point as a one-row sample set."""
@@ -141,7 +147,15 @@ class UncertainPlant:
         """The ``2^k`` corners of the box (k uncertain parameters)."""
         k = len(self.uncertain)
         unit = np.array(list(itertools.product((0.0, 1.0), repeat=k))).reshape(2**k, k)
-        return self._from_unit(unit)
+        return self.from_unit(unit)
+
+    def axes(self) -> Samples:
+        """The ``2k`` points with one uncertain parameter at a bound and the others at their
+        nominal values (each parameter's reach alone: a template that grows linearly in k)."""
+        unit = np.tile(_nominal_unit(self), (2 * len(self.uncertain), 1))
+        for j in range(len(self.uncertain)):
+            unit[2 * j, j], unit[2 * j + 1, j] = 0.0, 1.0
+        return self.from_unit(unit)
 
     def grid(self, points: int = settings.GRID_POINTS) -> Samples:
         """A full grid with ``points`` values per uncertain axis (edges included), or fewer
@@ -152,14 +166,14 @@ class UncertainPlant:
             points -= 1
         axis = np.linspace(0.0, 1.0, points) if points > 1 else np.array([0.5])
         unit = np.array(list(itertools.product(axis, repeat=k))).reshape(axis.size**k, k)
-        return self._from_unit(unit)
+        return self.from_unit(unit)
 
     def edges(self, points: int = settings.EDGE_POINTS) -> Samples:
         """``points`` values along every edge of the box, corners included, without repeats."""
         _check_count("points", points, 2)
         k = len(self.uncertain)
         if k == 0:
-            return self._from_unit(np.zeros((1, 0)))
+            return self.from_unit(np.zeros((1, 0)))
         along = np.linspace(0.0, 1.0, points)
         blocks = []
         for axis in range(k):
@@ -168,21 +182,21 @@ class UncertainPlant:
                 block[:, axis] = along
                 block[:, [j for j in range(k) if j != axis]] = corner
                 blocks.append(block)
-        return self._from_unit(np.vstack(blocks)).unique()
+        return self.from_unit(np.vstack(blocks)).unique()
 
     def random(self, count: int, seed: int) -> Samples:
         """``count`` uniform draws from the box, reproducible from ``seed``."""
         _check_count("count", count, 0)
         rng = np.random.default_rng(seed)
-        return self._from_unit(rng.random((count, len(self.uncertain))))
+        return self.from_unit(rng.random((count, len(self.uncertain))))
 
     def latin_hypercube(self, count: int, seed: int) -> Samples:
         """``count`` Latin-hypercube draws from the box, reproducible from ``seed``."""
         _check_count("count", count, 0)
         k = len(self.uncertain)
         if k == 0 or count == 0:
-            return self._from_unit(np.full((count, k), 0.5))
-        return self._from_unit(qmc.LatinHypercube(d=k, seed=seed).random(count))
+            return self.from_unit(np.full((count, k), 0.5))
+        return self.from_unit(qmc.LatinHypercube(d=k, seed=seed).random(count))
 
     def points(self, rows: Sequence[Mapping[str, float]]) -> Samples:
         """User-given points (each a full or partial mapping; missing names take nominal values)."""
@@ -196,6 +210,22 @@ class UncertainPlant:
                 )
             values.append([float(row.get(n, nominal[n])) for n in self.names])
         return Samples(self.names, np.array(values).reshape(len(values), len(self.names)))
+
+    def capped(self, random: int, seed: int, corners: int) -> Samples:
+        """Nominal, axis points, the corners (all if at most ``corners``, else that many distinct
+        ones drawn from ``seed``) and ``random`` uniform draws: a set linear in the parameters
+        for a box too large to enumerate."""
+        k = len(self.uncertain)
+        if 2**k <= corners:
+            vertices = self.corners()
+        else:
+            rng = np.random.default_rng(seed)
+            vertices = self.from_unit(rng.integers(0, 2, size=(corners, k)).astype(float))
+        return (
+            self.nominal_sample()
+            .concat(self.axes(), vertices.unique(), self.random(random, seed))
+            .unique()
+        )
 
     def dense(self, random: int, seed: int, edge_points: int = settings.EDGE_POINTS) -> Samples:
         """Nominal, corners, edges and ``random`` uniform draws: the verification set."""
@@ -290,7 +320,7 @@ def checkpoints_of(plant: UncertainPlant) -> Samples:
     ends[np.arange(2 * k), np.repeat(np.arange(k), 2)] = np.tile([0.0, 1.0], k)
     draws = plant.latin_hypercube(settings.LOAD_CHECK_SAMPLES, settings.LOAD_CHECK_SEED)
     return plant.nominal_sample().concat(
-        plant._from_unit(ends), _descent(plant, np.round(centre)), draws
+        plant.from_unit(ends), _descent(plant, np.round(centre)), draws
     )
 
 
@@ -310,7 +340,7 @@ def _descent(plant: UncertainPlant, corner: np.ndarray) -> Samples:
     for _ in range(k):
         flips = np.repeat(corner[None, :], k, axis=0)
         flips[np.arange(k), np.arange(k)] = 1.0 - corner
-        batch = plant.nominal_sample().concat(plant._from_unit(np.vstack([corner, flips])))
+        batch = plant.nominal_sample().concat(plant.from_unit(np.vstack([corner, flips])))
         # A denominator free of the parameters comes back as one row for the whole batch.
         lead = np.broadcast_to(plant.evaluate(batch).den[:, 0], (len(batch),))
         score = np.sign(lead[0]) * lead[1:]
@@ -319,4 +349,4 @@ def _descent(plant: UncertainPlant, corner: np.ndarray) -> Samples:
             break
         corner = flips[best]
         visited.append(corner)
-    return plant._from_unit(np.array(visited))
+    return plant.from_unit(np.array(visited))

@@ -111,8 +111,9 @@ class QFTSet:
 
 def initial_set(loop: Loop, options: QFTOptions) -> QFTSet:
     """The design set before any exchange: ``options.frequencies`` (else the automatic ones),
-    the templates ``options.template`` (else corners and box edges) with the nominal plant,
-    and nominal and corners held stable. The exchange may add frequencies from
+    the templates ``options.template`` (else by the box's size: corners and edges, corners, or
+    axis points) with the nominal plant, and nominal and corners (or axis points) held
+    stable. The exchange may add frequencies from
     ``options.exchange.range`` times the reference frequency (widened to the given ones)."""
     chosen = options.frequencies or design_frequencies(loop, options.grid)
     reference = reference_frequency(loop)
@@ -120,15 +121,21 @@ def initial_set(loop: Loop, options: QFTOptions) -> QFTSet:
     w_range = (min(reference * low, min(chosen)), max(reference * high, max(chosen)))
     plant = loop.plant
     samples = plant.nominal_sample().concat(_template(loop, options)).unique()
-    stable = plant.nominal_sample().concat(plant.corners()).unique()
+    few = len(plant.uncertain) <= options.exchange.template_corners_up_to
+    stable = plant.nominal_sample().concat(plant.corners() if few else plant.axes()).unique()
     return QFTSet(DesignSet(samples, np.array(chosen), w_range, SPACING), stable)
 
 
 def _template(loop: Loop, options: QFTOptions) -> Samples:
-    """The template plants given in the options, else the corners and box edges."""
+    """The template plants given in the options, else by the box's size: its corners and
+    edges, its corners alone, or its axis points (``options.exchange``'s limits)."""
     plant = loop.plant
+    exchange = options.exchange
+    k = len(plant.uncertain)
+    if options.template is None and k <= exchange.template_edges_up_to:
+        return plant.corners().concat(plant.edges(exchange.template_edge_points))
     if options.template is None:
-        return plant.corners().concat(plant.edges(options.exchange.template_edge_points))
+        return plant.corners() if k <= exchange.template_corners_up_to else plant.axes()
     try:
         return plant.points(list(options.template))
     except SpecError as exc:

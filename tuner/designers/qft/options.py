@@ -46,6 +46,17 @@ class ExchangeOptions(Options):
     template_edge_points: int = option(
         4, help="template plants: nominal, corners and this many points along every box edge"
     )
+    template_edges_up_to: int = option(
+        4, help="template plants: nominal, corners and edges up to this many uncertain "
+        "parameters (an edge point costs the NLP as much as a corner, and a box has k 2^(k-1) "
+        "template_edge_points of them)",
+    )  # fmt: skip
+    template_corners_up_to: int = option(
+        4, help="beyond template_edges_up_to, the corners alone up to this many uncertain "
+        "parameters; beyond, the nominal plant and the 2k axis points (each parameter at a "
+        "bound, the rest nominal), and the exchange adds the plants the certificate finds "
+        "failing. The plants held stable are the corners, or beyond this the axis points",
+    )  # fmt: skip
     margin_db: float = option(
         0.02, help="every design constraint is tightened by this margin (dB) until certified"
     )
