@@ -16,10 +16,11 @@ document; logs go to standard error.
 
 from __future__ import annotations
 
+import importlib
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
-from tuner.cli import commands, exits, parser, robot, runs
+from tuner.cli import exits, parser
 from tuner.cli.exits import (
     EXIT_BAD_INPUT,
     EXIT_FAILED,
@@ -29,20 +30,30 @@ from tuner.cli.exits import (
 )
 from tuner.errors import TunerError
 
-#: The handler of each command.
+
+def _handler(module: str, name: str) -> Callable:
+    """The handler ``name`` of ``tuner.cli.<module>``, imported when the command runs.
+
+    Why not imported at start-up: the handlers import :mod:`tuner.api` and with it the harness,
+    the certificate and every designer; ``tuner --help`` and a usage error need none of that.
+    """
+
+    def run(args):
+        return getattr(importlib.import_module(f"tuner.cli.{module}"), name)(args)
+
+    run.__name__ = run.__qualname__ = name
+    return run
+
+
+#: The handler of each command (its module, its function).
 HANDLERS = {
-    "check": commands.check,
-    "verify": commands.verify,
-    "evaluate": commands.evaluate,
-    "design": commands.design,
-    "reproduce": commands.reproduce,
-    "bench": commands.bench,
-    "table": commands.table,
-    "identify": robot.identify,
-    "simulate": robot.simulate,
-    "batch": runs.batch,
-    "library": runs.library,
-    "sweep": runs.sweep,
+    command: _handler(module, command)
+    for module, commands in (
+        ("commands", ("check", "verify", "evaluate", "design", "reproduce", "bench", "table")),
+        ("robot", ("identify", "simulate")),
+        ("runs", ("batch", "library", "sweep")),
+    )
+    for command in commands
 }
 
 

@@ -9,7 +9,6 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.stats import qmc
 
 from tuner import settings
 from tuner.errors import SpecError
@@ -182,6 +181,10 @@ class UncertainPlant:
         k = len(self.uncertain)
         if k == 0 or count == 0:
             return self._from_unit(np.full((count, k), 0.5))
+        # Imported here, not at the top: scipy.stats costs about 1 s of start-up, and every
+        # command (`tuner --help`, `tuner check`) imports this module.
+        from scipy.stats import qmc
+
         return self._from_unit(qmc.LatinHypercube(d=k, seed=seed).random(count))
 
     def points(self, rows: Sequence[Mapping[str, float]]) -> Samples:
