@@ -93,9 +93,13 @@ def margins(plant: Rational, controller: TF, w: np.ndarray | None = None) -> Mar
     loop = np.broadcast_to(freqresp(plant, w) * freqresp(controller, w), (rows, w.size))
     with np.errstate(divide="ignore", invalid="ignore"):
         gm_db, gm_w = _gain_margins(plant, controller, loop, w)
-        pm, pm_w = _phase_margins(plant, controller, loop, w)
-        sensitivity = np.abs(1.0 / (1.0 + loop))
-        complementary = np.abs(loop / (1.0 + loop))
+        pm, pm_w = _phase_margins(plant, controller, np.abs(loop), w)
+        # 1 + L once for both peaks. |S| and |T| stay |1/(1 + L)| and |L/(1 + L)| to the bit:
+        # where plants tie (|T| = 1 at w -> 0 with an integrator), which one is the worst is
+        # decided in the last bits, and |L|/|1 + L| would name another plant.
+        return_difference = 1.0 + loop
+        sensitivity = np.abs(1.0 / return_difference)
+        complementary = np.abs(loop / return_difference)
     ms, ms_w = _peak(sensitivity, w, lambda r, x: np.abs(1.0 / (1.0 + at(r, x))))
     mt, mt_w = _peak(complementary, w, lambda r, x: np.abs(at(r, x) / (1.0 + at(r, x))))
     return Margins(gm_db, gm_w, pm, pm_w, ms, ms_w, mt, mt_w)
@@ -141,12 +145,13 @@ def _gain_margins(
 
 
 def _phase_margins(
-    plant: Rational, controller: TF, loop: np.ndarray, w: np.ndarray
+    plant: Rational, controller: TF, magnitude: np.ndarray, w: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    row, lo, hi = _brackets(np.log(np.abs(loop)), w)
+    # |L| - 1 changes sign where log|L| does (one subtraction, not a logarithm per grid point).
+    row, lo, hi = _brackets(magnitude - 1.0, w)
     at = _bisect(lambda x: np.log(np.abs(_loop_at(plant, controller, row, np.exp(x)))), lo, hi)
     angle = np.degrees(np.angle(_loop_at(plant, controller, row, at)))
-    return _least_magnitude(row, np.remainder(angle, 360.0) - 180.0, at, loop.shape[0])
+    return _least_magnitude(row, np.remainder(angle, 360.0) - 180.0, at, magnitude.shape[0])
 
 
 def _least_magnitude(

@@ -95,9 +95,14 @@ def polyval(a: ArrayLike, x: ArrayLike) -> ComplexArray:
     a = as_batch(a)
     x = np.asarray(x)
     x2 = x[None, :] if x.ndim == 1 else x
-    out = np.broadcast_to(a[:, :1], (a.shape[0], x2.shape[1])).astype(complex)
+    # In place: the same operations in the same order as ``out = out * x + a_k`` (the same
+    # bits), without a new (N, W) array per degree; on the margins' and the certificate's grids
+    # (hundreds of plants x thousands of frequencies) the allocations were most of the time.
+    out = np.empty((a.shape[0], x2.shape[1]), dtype=complex)
+    out[...] = a[:, :1]
     for k in range(1, a.shape[1]):
-        out = out * x2 + a[:, k : k + 1]
+        out *= x2
+        out += a[:, k : k + 1]
     return out
 
 
