@@ -188,3 +188,15 @@ def test_docstring_examples_run(monkeypatch):
     monkeypatch.chdir(ROOT)  # the examples read problems/manipulator.toml
     result = doctest.testmod(api, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 10 and result.failed == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("method", "scope"), [("qft", "qft"), ("hinf-robust", "hinf")])
+def test_a_stiff_plant_loads_and_designs(method, scope):
+    # problems/stiff-lags.toml (issue 18, item 6): the seed's Link 1 with four 1 ms lags, at its
+    # nominal point K/(s (0.05 s + 1) (0.001 s + 1)^4), coefficients spanning 5e-14 to 1.
+    loop = api.load(ROOT / "problems" / "stiff-lags.toml").loop("joint1")
+    found = api.design(loop, method)
+    assert found.status == "certified"
+    # The designer's claim re-checked by the independent certificate in the designer's scope.
+    assert api.verify(loop, found, scope=scope).passed

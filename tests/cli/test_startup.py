@@ -42,3 +42,15 @@ def test_start_up_imports_no_heavy_package(argv):
     found = json.loads(done.stdout.strip().splitlines()[-1])
     assert found["exit"] in (None, 0)  # the command ran and succeeded
     assert found["heavy"] == []
+
+
+def test_help_imports_neither_numpy_nor_the_registry():
+    # `tuner --help` declares no command's arguments (tuner.cli.parser.build's ``only``): only
+    # the list of commands, so not even numpy or the designer registry is imported.
+    argv, heavy = ["--help"], ["numpy", "tuner.designers", "tuner.spec"]
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE, json.dumps(argv), json.dumps(heavy)],
+        capture_output=True, text=True, cwd=ROOT, check=True,
+    )  # fmt: skip
+    found = json.loads(done.stdout.strip().splitlines()[-1])
+    assert found == {"exit": 0, "heavy": []}

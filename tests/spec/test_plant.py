@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import itertools
+import re
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import settings as hsettings
+from hypothesis import strategies as st
 
 from tuner import settings
 from tuner.errors import SpecError
@@ -251,3 +255,87 @@ def test_check_family_errors(text, box, reason):
 )
 def test_check_family_accepts(text, box):
     assert check_family(make_plant(text, box), source="p.toml", key="loops.a.plant") is None
+
+
+# --- stiff plants: the degree-drop check is blind to the time unit (issue 18, item 6) ----------
+# check_family judges the denominator's leading coefficient beside its own largest size over the
+# box, never beside the other coefficients: s -> alpha s multiplies it by alpha^n at every point
+# of the box alike, so the time unit (seconds or milliseconds) never changes what loads.
+
+#: The issue's stiff plant, and seven 10-30 ms lags (fixed, then each uncertain).
+SEVEN_LAGS = "*".join(f"(T{i}*s + 1)" for i in range(1, 8))
+STIFF = [
+    ("K/(s*(0.05*s + 1)*(0.001*s + 1)^4)", {"K": (0.825, 0.975)}),
+    ("K/(s*(T*s + 1)*(0.001*s + 1)^4)", JOINT1),
+    (
+        "K/(s*(0.01*s + 1)*(0.013*s + 1)*(0.016*s + 1)*(0.02*s + 1)*(0.023*s + 1)*(0.026*s + 1)"
+        "*(0.03*s + 1))",
+        {"K": (1.0, 2.0)},
+    ),
+    (f"K/(s*{SEVEN_LAGS})", {"K": (1.0, 2.0)} | {f"T{i}": (0.01, 0.03) for i in range(1, 8)}),
+]
+
+
+@pytest.mark.parametrize(("text", "box"), STIFF, ids=["issue", "joint1-box", "seven", "seven-box"])
+def test_stiff_plants_load(text, box):
+    assert check_family(make_plant(text, box), source="p.toml", key="loops.a.plant") is None
+
+
+#: Genuine degree drops: the leading coefficient crosses zero in the box, or is zero at a corner.
+DROPS = [
+    ("1/(a*s^2 + s + 1)", {"a": (-1.0, 1.0)}),
+    ("1/(a*s^2 + s + 1)", {"a": (0.0, 1.0)}),
+    ("K/(s*(T*s + 1)*(0.001*s + 1)^4)", {"K": (1.0, 2.0), "T": (0.0, 0.4)}),
+]
+
+
+def _time_scaled(text: str, alpha: float) -> str:
+    """``text`` with s replaced by ``alpha s`` (the same plant in another time unit)."""
+    return re.sub(r"\bs\b", f"({alpha!r}*s)", text)
+
+
+def _verdict(text: str, box: dict) -> str | None:
+    """None where the family loads, else the reason check_family gives (without its ``got``)."""
+    try:
+        check_family(make_plant(text, box), source=None, key=None)
+    except SpecError as exc:
+        return str(exc).split(";")[0]
+    return None
+
+
+@pytest.mark.parametrize("alpha", [1e-4, 1e-3, 1.0, 1e3, 1e4])
+@pytest.mark.parametrize(("text", "box"), DROPS, ids=["crosses-zero", "zero-corner", "lag-zero"])
+def test_degree_drops_are_refused_in_any_time_unit(text, box, alpha):
+    assert "degree drops" in _verdict(_time_scaled(text, alpha), box)
+
+
+@st.composite
+def families(draw):
+    """A plant family: gain, maybe an integrator, lags fixed or uncertain from 0.1 ms to 1 s,
+    and maybe a factor a s^2 + s + 1 whose a may cross zero or vanish at a corner."""
+    box = {"K": (1.0, 2.0)}
+    factors = ["s"] if draw(st.booleans()) else []
+    time = st.floats(1e-4, 1.0)
+    for i in range(draw(st.integers(0, 6))):
+        low, high = sorted((draw(time), draw(time)))
+        if draw(st.booleans()):
+            box[f"T{i}"] = (low, high)
+            factors.append(f"(T{i}*s + 1)")
+        else:
+            factors.append(f"({low!r}*s + 1)")
+    if draw(st.booleans()):
+        ends = st.sampled_from([-1.0, 0.0, 1e-14, 1e-6, 1e-3, 1.0])
+        box["a"] = tuple(sorted((draw(ends), draw(ends))))
+        factors.append("(a*s^2 + s + 1)")
+    return f"K/({'*'.join(factors) or '1'})", box
+
+
+@given(family=families(), log_alpha=st.floats(-4.0, 4.0))
+@hsettings(max_examples=150, deadline=None)
+def test_time_scaling_never_changes_what_loads(family, log_alpha):
+    text, box = family
+    scaled = _time_scaled(text, 10.0**log_alpha)
+    assert (_verdict(scaled, box) is None) == (_verdict(text, box) is None)
+    assert ("degree drops" in (_verdict(scaled, box) or "")) == (
+        "degree drops" in (_verdict(text, box) or "")
+    )

@@ -61,7 +61,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code (argparse's usage errors, ``--help`` and
     ``--version`` exit by ``SystemExit``: 2, 0 and 0)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser.build(HANDLERS).parse_args(argv)
+    args = parser.build(HANDLERS, only=parser.command_of(argv)).parse_args(argv)
     # The command as typed without the global flags before it, for "regenerate with" lines.
     args.argv = argv[argv.index(args.command) :]
     try:

@@ -10,18 +10,40 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tuner import __version__
 from tuner.cli.exits import EPILOG
-from tuner.designers import DESIGNERS
-from tuner.designers.base import Flag
-from tuner.spec.specs import ERROR_SIGNALS
+
+if TYPE_CHECKING:
+    from tuner.designers.base import Flag
 
 Handler = Callable[[argparse.Namespace], int]
 
+#: Each command's line in ``tuner --help``.
+HELP = {
+    "check": "validate a problem file and summarise it",
+    "verify": "certify a design against every spec of a loop",
+    "evaluate": "score a design's step responses over the plant family",
+    "design": "design a controller for a loop, certified",
+    "reproduce": "recompute a paper's published tables",
+    "identify": "identify a robot's joint plants K/(s(Ts+1)) from voltage steps",
+    "simulate": "run joint designs on the nonlinear robot, all joints at once",
+    "bench": "every design method on every loop, scored alike",
+    "table": "render benchmark records as a table",
+    "batch": "run a plan: problems x loops x methods x option grids, in parallel",
+    "library": "the library table: every library problem with every method, in budget",
+    "sweep": "optuna study over a design space (or 'sweep show STUDY': its state)",
+}
 
-def build(handlers: dict[str, Handler]) -> argparse.ArgumentParser:
-    """The parser; ``handlers`` maps each command to the function that runs it."""
+
+def build(handlers: dict[str, Handler], *, only: str | None = None) -> argparse.ArgumentParser:
+    """The parser; ``handlers`` maps each command to the function that runs it.
+
+    With ``only``, the arguments of that command alone are declared (every command is still
+    listed, with its line of :data:`HELP`): ``tuner --help`` and ``tuner check`` then import no
+    designer (``design``'s flags are the registry's).
+    """
     parser = argparse.ArgumentParser(
         prog="tuner",
         description="Robust controller tuning for uncertain plants, certified.",
@@ -34,12 +56,18 @@ def build(handlers: dict[str, Handler]) -> argparse.ArgumentParser:
         help="on an internal error (exit 3), print the traceback on standard error",
     )  # fmt: skip
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add in (
-        add_check, add_verify, add_evaluate, add_design, add_reproduce, add_identify,
-        add_simulate, add_bench, add_table, add_batch, add_library, add_sweep,
-    ):  # fmt: skip
-        add(commands, handlers)
+    for name, add in ADDERS.items():
+        if only is None or name == only:
+            add(commands, handlers)
+        else:
+            commands.add_parser(name, help=HELP[name])
     return parser
+
+
+def command_of(argv: list[str]) -> str:
+    """The command ``argv`` runs: its first word that is not a flag (the global flags take no
+    value); "" when there is none (``tuner --help``, ``tuner --version``)."""
+    return next((word for word in argv if not word.startswith("-")), "")
 
 
 def _json(sub: argparse.ArgumentParser, text: str = "print JSON only") -> None:
@@ -48,7 +76,7 @@ def _json(sub: argparse.ArgumentParser, text: str = "print JSON only") -> None:
 
 def add_check(commands, handlers: dict[str, Handler]) -> None:
     """``tuner check PROBLEM``."""
-    sub = commands.add_parser("check", help="validate a problem file and summarise it")
+    sub = commands.add_parser("check", help=HELP["check"])
     sub.add_argument("problem", help="problem file (TOML)")
     _json(sub)
     sub.set_defaults(run=handlers["check"])
@@ -64,6 +92,8 @@ def _design_args(sub: argparse.ArgumentParser) -> None:
 
 
 def _error(sub: argparse.ArgumentParser) -> None:
+    from tuner.spec.specs import ERROR_SIGNALS  # here: the problem model is no start-up cost
+
     sub.add_argument(
         "--error", choices=list(ERROR_SIGNALS),
         help="error of the step indices: reference = r - y, prefiltered = F r - y (r - y "
@@ -73,16 +103,14 @@ def _error(sub: argparse.ArgumentParser) -> None:
 
 def add_verify(commands, handlers: dict[str, Handler]) -> None:
     """``tuner verify PROBLEM --loop L --design D``."""
-    sub = commands.add_parser("verify", help="certify a design against every spec of a loop")
+    sub = commands.add_parser("verify", help=HELP["verify"])
     _design_args(sub)
     sub.set_defaults(run=handlers["verify"])
 
 
 def add_evaluate(commands, handlers: dict[str, Handler]) -> None:
     """``tuner evaluate PROBLEM --loop L --design D``."""
-    sub = commands.add_parser(
-        "evaluate", help="score a design's step responses over the plant family"
-    )
+    sub = commands.add_parser("evaluate", help=HELP["evaluate"])
     _design_args(sub)
     _error(sub)
     sub.set_defaults(run=handlers["evaluate"])
@@ -90,6 +118,9 @@ def add_evaluate(commands, handlers: dict[str, Handler]) -> None:
 
 def method_flags() -> list[Flag]:
     """Every designer's flags, each once, in the registry's order."""
+    # The registry imported here, not at start-up: it brings the certificate and numpy.
+    from tuner.designers import DESIGNERS
+
     found: dict[str, Flag] = {}
     for designer in DESIGNERS.values():
         for flag in designer.flags:
@@ -99,7 +130,9 @@ def method_flags() -> list[Flag]:
 
 def add_design(commands, handlers: dict[str, Handler]) -> None:
     """``tuner design PROBLEM --loop L [--method M] [method flags]``."""
-    sub = commands.add_parser("design", help="design a controller for a loop, certified")
+    from tuner.designers import DESIGNERS  # the registry: only when design's flags are declared
+
+    sub = commands.add_parser("design", help=HELP["design"])
     sub.add_argument("problem", help="problem file (TOML)")
     sub.add_argument(
         "--loop", required=True, action="append", help="loop name (repeatable), or 'all'"
@@ -135,7 +168,7 @@ def add_design(commands, handlers: dict[str, Handler]) -> None:
 
 def add_reproduce(commands, handlers: dict[str, Handler]) -> None:
     """``tuner reproduce NAME``."""
-    sub = commands.add_parser("reproduce", help="recompute a paper's published tables")
+    sub = commands.add_parser("reproduce", help=HELP["reproduce"])
     sub.add_argument("name", help="reproduction name (e.g. paper) or file")
     _json(sub)
     sub.add_argument("--out", type=Path, help="also write the records and tables here")
@@ -144,9 +177,7 @@ def add_reproduce(commands, handlers: dict[str, Handler]) -> None:
 
 def add_identify(commands, handlers: dict[str, Handler]) -> None:
     """``tuner identify ROBOT --points N``."""
-    sub = commands.add_parser(
-        "identify", help="identify a robot's joint plants K/(s(Ts+1)) from voltage steps"
-    )
+    sub = commands.add_parser("identify", help=HELP["identify"])
     sub.add_argument("robot", help="robot file (TOML), e.g. problems/robots/puma560.toml")
     sub.add_argument("--joints", default="1,2,3", help="joint numbers, comma-separated")
     sub.add_argument("--points", type=int, required=True, help="operating points per joint")
@@ -162,9 +193,7 @@ def add_identify(commands, handlers: dict[str, Handler]) -> None:
 
 def add_simulate(commands, handlers: dict[str, Handler]) -> None:
     """``tuner simulate ROBOT --designs ...``."""
-    sub = commands.add_parser(
-        "simulate", help="run joint designs on the nonlinear robot, all joints at once"
-    )
+    sub = commands.add_parser("simulate", help=HELP["simulate"])
     sub.add_argument("robot", help="robot file (TOML)")
     sub.add_argument(
         "--designs", nargs="+", required=True, type=Path, help="design files or folders of them"
@@ -184,7 +213,7 @@ def add_simulate(commands, handlers: dict[str, Handler]) -> None:
 
 def add_bench(commands, handlers: dict[str, Handler]) -> None:
     """``tuner bench PROBLEM``."""
-    sub = commands.add_parser("bench", help="every design method on every loop, scored alike")
+    sub = commands.add_parser("bench", help=HELP["bench"])
     sub.add_argument("problem", help="problem file (TOML)")
     sub.add_argument(
         "--methods", help="comma-separated methods (default: every available one, and reference)"
@@ -216,7 +245,7 @@ def add_bench(commands, handlers: dict[str, Handler]) -> None:
 
 def add_table(commands, handlers: dict[str, Handler]) -> None:
     """``tuner table RECORDS``."""
-    sub = commands.add_parser("table", help="render benchmark records as a table")
+    sub = commands.add_parser("table", help=HELP["table"])
     sub.add_argument("records", help="records file (JSON lines, from tuner bench)")
     sub.add_argument("--format", default="markdown", choices=["markdown", "latex", "csv"])
     sub.add_argument("--layout", default="summary", choices=["summary", "paper", "versus", "robot"])
@@ -232,9 +261,7 @@ def _parallel(sub: argparse.ArgumentParser) -> None:
 
 def add_batch(commands, handlers: dict[str, Handler]) -> None:
     """``tuner batch PLAN``."""
-    sub = commands.add_parser(
-        "batch", help="run a plan: problems x loops x methods x option grids, in parallel"
-    )
+    sub = commands.add_parser("batch", help=HELP["batch"])
     sub.add_argument("plan", help="plan file (TOML), e.g. problems/plans/manipulator-batch.toml")
     sub.add_argument("--out", type=Path, help="output folder (default: results/batch/PLAN_NAME)")
     _parallel(sub)
@@ -244,9 +271,7 @@ def add_batch(commands, handlers: dict[str, Handler]) -> None:
 
 def add_library(commands, handlers: dict[str, Handler]) -> None:
     """``tuner library [PLAN]``."""
-    sub = commands.add_parser(
-        "library", help="the library table: every library problem with every method, in budget"
-    )
+    sub = commands.add_parser("library", help=HELP["library"])
     sub.add_argument(
         "plan", nargs="?", default=Path("problems/plans/library.toml"),
         help="library plan (a batch plan with a budget; default: problems/plans/library.toml)",
@@ -262,9 +287,7 @@ def add_library(commands, handlers: dict[str, Handler]) -> None:
 
 def add_sweep(commands, handlers: dict[str, Handler]) -> None:
     """``tuner sweep SPACE`` and ``tuner sweep show STUDY``."""
-    sub = commands.add_parser(
-        "sweep", help="optuna study over a design space (or 'sweep show STUDY': its state)"
-    )
+    sub = commands.add_parser("sweep", help=HELP["sweep"])
     sub.add_argument("space", help="space file (TOML), or 'show'")
     sub.add_argument("study", nargs="?", help="with 'show': the study name")
     sub.add_argument("--out", type=Path, help="output folder (default: results/sweep/NAME)")
@@ -273,3 +296,12 @@ def add_sweep(commands, handlers: dict[str, Handler]) -> None:
     sub.add_argument("--timeout", type=float, help="stop starting trials after this many s")
     _parallel(sub)
     sub.set_defaults(run=handlers["sweep"])
+
+
+#: Each command's ``add_<command>``, in ``tuner --help``'s order.
+ADDERS = {
+    "check": add_check, "verify": add_verify, "evaluate": add_evaluate, "design": add_design,
+    "reproduce": add_reproduce, "identify": add_identify, "simulate": add_simulate,
+    "bench": add_bench, "table": add_table, "batch": add_batch, "library": add_library,
+    "sweep": add_sweep,
+}  # fmt: skip
