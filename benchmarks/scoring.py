@@ -5,9 +5,10 @@ QFT and H∞ controllers of its three joints), each scored as ``tuner bench`` sc
 (:func:`tuner.harness.score.score`: the certificates, the step indices, the loop margins over
 the certificate's 640 plants) and, apart, its loop margins alone
 (:func:`tuner.harness.score.loop_margins`). Best of ``--repeat`` in CPU seconds, BLAS pinned to
-one thread. With ``--previous DIR`` (a checkout of an earlier revision, e.g. ``git archive REV |
-tar -x -C DIR``) the same measurement runs on that code in the same run, and the table gives the
-largest relative difference of the records' numbers between the two.
+one thread, each run a fresh process. With ``--previous DIR`` (a checkout of an earlier
+revision, e.g. ``git archive REV | tar -x -C DIR``) the same measurement runs on that code too,
+the two alternated, and the table gives the largest relative difference of the records' numbers
+between the two.
 
 Regenerate: ``.venv/bin/python benchmarks/scoring.py --out results/benchmarks`` (the committed
 table has ``--previous`` at the commit before issue 18's scoring work, 8c37cfb).
@@ -96,8 +97,9 @@ def markdown(rows: dict[str, dict], repeat: int, difference: float | None) -> st
     lines = [
         "# Bench scoring",
         "",
-        "Regenerate: `.venv/bin/python benchmarks/scoring.py --out results/benchmarks` "
-        f"(date {datetime.date.today()}).",
+        "Regenerate: `.venv/bin/python benchmarks/scoring.py --out results/benchmarks "
+        f"--previous DIR` (date {datetime.date.today()}; DIR a checkout of 8c37cfb, the "
+        "commit before issue 18).",
         "",
         f"CPU seconds to score the seed problem's {first['designs']} published designs as "
         "`tuner bench` does (certificates, step indices, loop margins over 640 plants), and "
@@ -122,9 +124,16 @@ def main(argv=None) -> int:
     if args.measure:
         print(json.dumps(measure(args.repeat)))
         return 0
-    rows = {"this code": run_in(ROOT, args.repeat)}
+    roots = {"this code": ROOT}
     if args.previous is not None:
-        rows["previous code"] = run_in(args.previous.resolve(), args.repeat)
+        roots["previous code"] = args.previous.resolve()
+    rows: dict[str, dict] = {}
+    for _ in range(args.repeat):  # alternated, one run each: a burst of load hits both alike
+        for name, root in roots.items():
+            found = run_in(root, 1)
+            best = rows.setdefault(name, found)
+            best["score"] = min(best["score"], found["score"])
+            best["margins"] = min(best["margins"], found["margins"])
     difference = None
     if args.previous is not None:
         difference = largest_difference(

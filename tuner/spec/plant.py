@@ -254,7 +254,10 @@ def check_family(plant: UncertainPlant, *, source: str | None, key: str | None) 
         )
     # The leading coefficient must keep its sign and not vanish beside its own size elsewhere in
     # the box. (Not beside the other coefficients: those of a high-order denominator with poles
-    # from 0.01 to 100 rad/s span 1e12 and more at one fixed plant.)
+    # from 0.01 to 100 rad/s span 1e12 and more at one fixed plant.) Judged beside itself, the
+    # check is blind to the time unit: s -> alpha s scales the coefficient by alpha^n at every
+    # point alike, so a stiff plant (K/(s (0.05 s + 1) (0.001 s + 1)^4), coefficients from 5e-14
+    # to 1) loads in seconds as in milliseconds (tests/spec/test_plant.py, "stiff plants").
     leading = den[:, 0]
     lead = (np.abs(leading) <= settings.COEFF_ZERO_RTOL * np.abs(leading).max()) | (
         np.sign(leading) != np.sign(leading[0])
