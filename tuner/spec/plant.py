@@ -9,7 +9,6 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.stats import qmc
 
 from tuner import settings
 from tuner.errors import SpecError
@@ -196,6 +195,10 @@ class UncertainPlant:
         k = len(self.uncertain)
         if k == 0 or count == 0:
             return self.from_unit(np.full((count, k), 0.5))
+        # Imported here, not at the top: scipy.stats costs about 1 s of start-up, and every
+        # command (`tuner --help`, `tuner check`) imports this module.
+        from scipy.stats import qmc
+
         return self.from_unit(qmc.LatinHypercube(d=k, seed=seed).random(count))
 
     def points(self, rows: Sequence[Mapping[str, float]]) -> Samples:
@@ -281,7 +284,10 @@ def check_family(plant: UncertainPlant, *, source: str | None, key: str | None) 
         )
     # The leading coefficient must keep its sign and not vanish beside its own size elsewhere in
     # the box. (Not beside the other coefficients: those of a high-order denominator with poles
-    # from 0.01 to 100 rad/s span 1e12 and more at one fixed plant.)
+    # from 0.01 to 100 rad/s span 1e12 and more at one fixed plant.) Judged beside itself, the
+    # check is blind to the time unit: s -> alpha s scales the coefficient by alpha^n at every
+    # point alike, so a stiff plant (K/(s (0.05 s + 1) (0.001 s + 1)^4), coefficients from 5e-14
+    # to 1) loads in seconds as in milliseconds (tests/spec/test_plant.py, "stiff plants").
     leading = den[:, 0]
     lead = (np.abs(leading) <= settings.COEFF_ZERO_RTOL * np.abs(leading).max()) | (
         np.sign(leading) != np.sign(leading[0])
