@@ -336,3 +336,23 @@ SWEEP_SQLITE_TIMEOUT = 120.0
 #: Constraint value (dB of violation) of an uncertified design whose certificate measures no
 #: margin (an unstable loop): infeasible by this much, since no margin says by how much.
 SWEEP_UNMEASURED_VIOLATION_DB = 1.0
+
+# --- Proof level of the certificate (tuner.certificate.proof) --------------------------------
+#: Ulps by which the endpoints of a C-library function (cos, sin, log10: accurate to about one
+#: ulp, not correctly rounded) are moved outward.
+PROOF_LIBM_ULPS = 2
+#: Relative slack with which interval cos/sin look for a crest or trough inside an interval
+#: (2π is not a float: counting one too many only widens the enclosure).
+PROOF_TRIG_SLACK = 1e-12
+#: Budget of a proof: boxes evaluated by one branch and bound (stability, or one magnitude
+#: spec), and seconds for the whole proof (shared out among its branch and bounds, a question
+#: that ends early leaving its time to the next). Past either, the verdict is ``undecided``, with
+#: the region left open. 9 s keeps a proof of one design within the issue's 10 s per joint.
+PROOF_MAX_BOXES = 400_000
+PROOF_SECONDS = 9.0
+#: Boxes split per step of a branch and bound (the worst first; evaluated as one numpy batch).
+PROOF_BATCH = 512
+#: Steps a branch and bound goes on after its first counterexample, looking for a worse one.
+PROOF_POLISH_STEPS = 20
+#: Iterations of the local search (L-BFGS-B) that moves a counterexample to the worst nearby.
+PROOF_POLISH_ITERATIONS = 50

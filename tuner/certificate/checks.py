@@ -57,7 +57,7 @@ class Check:
 
 
 #: The closed-loop function each QFT magnitude spec bounds.
-_CLOSED_LOOP = {
+CLOSED_LOOP = {
     "stability": "T",
     "sensitivity": "S",
     "input_disturbance": "P S",
@@ -89,7 +89,7 @@ def _qft_checks(loop: Loop) -> list[Check]:
             spec.kind,
             f"{MAGNITUDE_KINDS[spec.kind]} <= |{spec.bound.text}|",
             spec.band,
-            lambda c, f=_CLOSED_LOOP[spec.kind]: c.magnitude(f),
+            lambda c, f=CLOSED_LOOP[spec.kind]: c.magnitude(f),
             fixed(spec.bound.tf()),
         )
         for spec in loop.qft.magnitudes

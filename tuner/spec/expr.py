@@ -85,6 +85,12 @@ class Expression:
             raise SpecError(f"expression {self.text!r} has non-finite coefficients at these values")
         return result
 
+    @property
+    def tree(self) -> ast.expr:
+        """The checked syntax tree (the whitelist of :func:`parse`), for other evaluators of the
+        same expression (say over intervals)."""
+        return self._tree
+
     def tf(self) -> TF:
         """The coefficients of a parameter-free expression without dead time, as a :class:`TF`.
 
@@ -232,7 +238,7 @@ class _Checker(ast.NodeVisitor):
         if not isinstance(node.op, _BINARY_OPS):
             raise self.fail(f"operator {type(node.op).__name__} is not allowed")
         if isinstance(node.op, ast.Pow):
-            _integer_exponent(node.right, self.fail)
+            integer_exponent(node.right, self.fail)
             self.visit(node.left)
             return
         self.visit(node.left)
@@ -261,7 +267,9 @@ def _nearest(name: str, allowed: frozenset[str]) -> str:
     return f"{hint} (known: {', '.join(sorted(allowed | {'s'}))})"
 
 
-def _integer_exponent(node: ast.expr, fail) -> int:
+def integer_exponent(node: ast.expr, fail) -> int:
+    """The integer literal ``node`` of a checked power (a unary sign allowed); ``fail(reason)``
+    builds the error raised for anything else."""
     sign = 1
     while isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
         sign = -sign if isinstance(node.op, ast.USub) else sign
@@ -293,7 +301,7 @@ class _Evaluator(ast.NodeVisitor):
 
     def visit_BinOp(self, node: ast.BinOp) -> Rational:
         if isinstance(node.op, ast.Pow):
-            exponent = _integer_exponent(node.right, _raise_spec)
+            exponent = integer_exponent(node.right, _raise_spec)
             base = self._check_degree(self.visit(node.left), abs(exponent))
             return base**exponent
         left, right = self.visit(node.left), self.visit(node.right)

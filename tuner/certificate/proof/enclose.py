@@ -1,0 +1,240 @@
+"""Enclosures of a plant family's coefficients over boxes of its parameters.
+
+The plant's own syntax tree (:attr:`tuner.spec.expr.Expression.tree`, the whitelist of
+:func:`tuner.spec.expr.parse`) is evaluated again with :class:`~.intervals.Interval` parameters:
+the result holds, for every box, intervals that contain the numerator and denominator
+coefficients (descending powers of s) of every plant in the box, and the dead time. The zpk form
+(:class:`tuner.spec.forms.ZpkFamily`) is enclosed from its entries. A state-space family (whose
+coefficients come from eigenvalues) or a Python callable cannot be enclosed: :class:`Unenclosable`
+says so, and the proof is ``undecided``.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from tuner.certificate.proof.intervals import Interval
+from tuner.errors import SpecError
+from tuner.spec.expr import Expression, integer_exponent
+from tuner.spec.forms import Entry, ZpkFamily
+from tuner.spec.plant import UncertainPlant
+
+#: A polynomial with interval coefficients, descending powers of s.
+Poly = list[Interval]
+
+
+class Unenclosable(Exception):
+    """The family's coefficients cannot be enclosed (the message says why)."""
+
+
+@dataclass(frozen=True)
+class Enclosed:
+    """Interval coefficients of ``num(s)/den(s) * exp(-delay s)`` over a batch of boxes.
+
+    ``delay`` is None for a family without dead time.
+    """
+
+    num: Poly
+    den: Poly
+    delay: Interval | None
+
+
+def _one() -> Interval:
+    return Interval.point(1.0)
+
+
+def _zero() -> Interval:
+    return Interval.point(0.0)
+
+
+def poly_mul(a: Poly, b: Poly) -> Poly:
+    """The product of two interval polynomials (a convolution)."""
+    out: list[Interval | None] = [None] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            term = x * y
+            out[i + j] = term if out[i + j] is None else out[i + j] + term
+    return [c for c in out if c is not None]
+
+
+def poly_add(a: Poly, b: Poly) -> Poly:
+    """The sum of two interval polynomials (the shorter padded with exact zeros in front)."""
+    size = max(len(a), len(b))
+    a = [_zero()] * (size - len(a)) + list(a)
+    b = [_zero()] * (size - len(b)) + list(b)
+    return [x + y for x, y in zip(a, b, strict=True)]
+
+
+def trim(a: Poly) -> Poly:
+    """``a`` without leading coefficients that are exactly zero in every box."""
+    start = 0
+    while start < len(a) - 1 and np.all(a[start].lo == 0.0) and np.all(a[start].hi == 0.0):
+        start += 1
+    return a[start:]
+
+
+def _delay_sum(left: Interval | None, right: Interval | None) -> Interval | None:
+    if left is None or right is None:
+        return right if left is None else left
+    return left + right
+
+
+def _product(left: Enclosed, right: Enclosed) -> Enclosed:
+    return Enclosed(
+        poly_mul(left.num, right.num),
+        poly_mul(left.den, right.den),
+        _delay_sum(left.delay, right.delay),
+    )
+
+
+def _reciprocal(value: Enclosed) -> Enclosed:
+    return Enclosed(value.den, value.num, None if value.delay is None else -value.delay)
+
+
+def _sum(left: Enclosed, right: Enclosed) -> Enclosed:
+    # The parser admits a sum only of terms with one dead time (at every point), so the true delay
+    # lies in both enclosures; a term with and one without a dead time cannot be added.
+    if (left.delay is None) != (right.delay is None):
+        raise Unenclosable("a sum of terms with and without a dead time")
+    delay = None
+    if left.delay is not None and right.delay is not None:
+        delay = Interval(
+            np.maximum(left.delay.lo, right.delay.lo), np.minimum(left.delay.hi, right.delay.hi)
+        )
+    num = poly_add(poly_mul(left.num, right.den), poly_mul(right.num, left.den))
+    return Enclosed(num, poly_mul(left.den, right.den), delay)
+
+
+def _power(value: Enclosed, n: int) -> Enclosed:
+    if n < 0:
+        return _power(_reciprocal(value), -n)
+    result = Enclosed([_one()], [_one()], None)
+    for _ in range(n):
+        result = _product(result, value)
+    return result
+
+
+class _IntervalEvaluator(ast.NodeVisitor):
+    """Evaluates a checked tree (the parser's grammar) over interval parameters."""
+
+    def __init__(self, values: Mapping[str, Interval]) -> None:
+        self.values = values
+
+    def visit_Constant(self, node: ast.Constant) -> Enclosed:
+        return Enclosed([Interval.point(float(node.value))], [_one()], None)
+
+    def visit_Name(self, node: ast.Name) -> Enclosed:
+        if node.id == "s":
+            return Enclosed([_one(), _zero()], [_one()], None)
+        return Enclosed([self.values[node.id]], [_one()], None)
+
+    def visit_UnaryOp(self, node: ast.UnaryOp) -> Enclosed:
+        operand = self.visit(node.operand)
+        if isinstance(node.op, ast.USub):
+            return Enclosed([-c for c in operand.num], operand.den, operand.delay)
+        return operand
+
+    def visit_BinOp(self, node: ast.BinOp) -> Enclosed:
+        if isinstance(node.op, ast.Pow):
+            return _power(self.visit(node.left), integer_exponent(node.right, SpecError))
+        left, right = self.visit(node.left), self.visit(node.right)
+        if isinstance(node.op, ast.Add):
+            return _sum(left, right)
+        if isinstance(node.op, ast.Sub):
+            return _sum(left, Enclosed([-c for c in right.num], right.den, right.delay))
+        if isinstance(node.op, ast.Mult):
+            return _product(left, right)
+        return _product(left, _reciprocal(right))
+
+    def visit_Call(self, node: ast.Call) -> Enclosed:
+        # exp(-tau*s): the parser checked the argument is -tau*s with tau free of s.
+        arg = self.visit(node.args[0])
+        num, den = trim(arg.num), trim(arg.den)
+        if len(num) != 2 or len(den) != 1 or arg.delay is not None:
+            raise Unenclosable("a dead time whose argument is not -tau*s in these boxes")
+        tau = -(num[0] / den[0])
+        return Enclosed([_one()], [_one()], tau)
+
+
+def enclose_expression(expression: Expression, values: Mapping[str, Interval]) -> Enclosed:
+    """Interval coefficients of ``expression`` with parameters in ``values``."""
+    found = _IntervalEvaluator(values).visit(expression.tree)
+    return Enclosed(trim(found.num), trim(found.den), found.delay)
+
+
+def _entry(entry: Entry, values: Mapping[str, Interval]) -> Interval:
+    """The value of a zpk entry (a number or an expression free of s)."""
+    if entry.expression is None:
+        return Interval.point(entry.number)
+    found = enclose_expression(entry.expression, values)
+    return found.num[-1] / found.den[-1]
+
+
+def _zpk_factors(roots: tuple, values: Mapping[str, Interval]) -> Poly:
+    result: Poly = [_one()]
+    for root in roots:
+        re_ = _entry(root[0], values)
+        if len(root) == 1:
+            factor = [_one(), -re_]
+        else:
+            im = _entry(root[1], values)
+            two = Interval.point(2.0)
+            factor = [_one(), -(two * re_), re_.square() + im.square()]
+        result = poly_mul(result, factor)
+    return result
+
+
+def enclose_zpk(family: ZpkFamily, values: Mapping[str, Interval]) -> Enclosed:
+    """Interval coefficients of a zpk family."""
+    num = [_entry(family.gain, values) * c for c in _zpk_factors(family.zeros, values)]
+    den = _zpk_factors(family.poles, values)
+    delay = None if family.delay is None else _entry(family.delay, values)
+    return Enclosed(trim(num), trim(den), delay)
+
+
+def box_values(plant: UncertainPlant, lo: np.ndarray, hi: np.ndarray) -> dict[str, Interval]:
+    """Parameter name -> intervals over a batch of boxes (``lo``, ``hi``: ``(M, k)`` over the
+    uncertain parameters in declaration order); a fixed parameter is its value."""
+    values, column = {}, 0
+    for parameter in plant.parameters:
+        if parameter.fixed:
+            values[parameter.name] = Interval.point(np.full(lo.shape[0], parameter.low))
+        else:
+            values[parameter.name] = Interval(lo[:, column], hi[:, column])
+            column += 1
+    return values
+
+
+def enclose(plant: UncertainPlant, lo: np.ndarray, hi: np.ndarray) -> Enclosed:
+    """Interval coefficients of ``plant`` over boxes of its uncertain parameters, each coefficient
+    of shape ``(M,)``.
+
+    Raises
+    ------
+    Unenclosable
+        For a state-space family or a Python callable.
+    """
+    values = box_values(plant, lo, hi)
+    family = plant.expression
+    if isinstance(family, Expression):
+        found = enclose_expression(family, values)
+    elif isinstance(family, ZpkFamily):
+        found = enclose_zpk(family, values)
+    else:
+        raise Unenclosable(
+            f"a {type(family).__name__} plant: its coefficients come from eigenvalues or code, "
+            "which the interval kernel does not enclose yet"
+        )
+    rows = lo.shape[0]
+
+    def full(c: Interval) -> Interval:
+        return Interval(
+            np.broadcast_to(c.lo, (rows,)).copy(), np.broadcast_to(c.hi, (rows,)).copy()
+        )
+
+    delay = None if found.delay is None else full(found.delay)
+    return Enclosed([full(c) for c in found.num], [full(c) for c in found.den], delay)

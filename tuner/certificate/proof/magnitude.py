@@ -1,0 +1,141 @@
+"""Magnitude specs over the whole box: ``|f(jω, q)| <= |B(jω)|`` (or ``>=`` for the tracking
+band's lower side) for every ω of the band and every q of the box.
+
+The margin ``20 log10(|B| / |f|)`` dB (``|f| / |B|`` for a lower bound) is enclosed over boxes of
+(ω, q) from the factors of :class:`~.charts.Loop` (:func:`log10_function`). The
+same margin is computed at points in floating point by the sampled certificate's own
+:class:`~tuner.certificate.checks.Check`, so a counterexample is what the sampled certificate
+would report there.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize
+
+from tuner import settings
+from tuner.certificate.checks import CLOSED_LOOP, Check
+from tuner.certificate.proof.boxes import Setting, frequencies, pointwise
+from tuner.certificate.proof.charts import Loop
+from tuner.certificate.proof.intervals import Interval
+from tuner.certificate.proof.search import Outcome, Region
+from tuner.lti.tf import TF
+from tuner.spec.problem import Loop as SpecLoop
+from tuner.spec.specs import Band
+
+
+def _meet(a: Interval, b: Interval) -> Interval:
+    """The intersection of two enclosures of one quantity (an undefined one is the line)."""
+    a_lo, a_hi = np.nan_to_num(a.lo, nan=-np.inf), np.nan_to_num(a.hi, nan=np.inf)
+    b_lo, b_hi = np.nan_to_num(b.lo, nan=-np.inf), np.nan_to_num(b.hi, nan=np.inf)
+    return Interval(np.maximum(a_lo, b_lo), np.minimum(a_hi, b_hi))
+
+
+def log10_function(loop: Loop, function: str) -> Interval:
+    """``log10 |function(jω)|`` over the boxes, for a name of the checks' closed-loop functions.
+
+    Each is enclosed twice, by ``1 + L`` and by ``1 + 1/L`` (``|1 + L| = |L| |1 + 1/L|``), and
+    the enclosures intersected: where |L| is large (low frequencies) the second form cancels the
+    parameters exactly (``|T| = 1/|1 + 1/L|``, ``|P S| = 1/(|C| |1 + 1/L|)``).
+    """
+    if function == "F T":
+        return loop.log10_magnitude(("Nf",), ("Df",)) + log10_function(loop, "T")
+    by_l, by_inverse = loop.log10_return_difference()
+    gain = loop.log10_magnitude(("Nc", "Np"), ("Dc", "Dp"))
+    zero = Interval.point(np.zeros(np.shape(gain.lo)))
+    plant = loop.log10_magnitude(("Np",), ("Dp",))
+    controller = loop.log10_magnitude(("Nc",), ("Dc",))
+    forms = {
+        "S": (zero - by_l, zero - (gain + by_inverse)),
+        "T": (gain - by_l, zero - by_inverse),
+        "P S": (plant - by_l, zero - (controller + by_inverse)),
+        "C S": (controller - by_l, zero - (plant + by_inverse)),
+    }
+    return _meet(*forms[function])
+
+
+_DB = Interval.point(20.0)
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One magnitude spec to prove: the closed-loop function, its bound, band and side."""
+
+    name: str
+    function: str
+    bound: TF
+    band: Band
+    lower: bool = False
+
+
+def specs_of(loop: SpecLoop) -> list[Spec]:
+    """The QFT magnitude specs and both tracking sides of ``loop``, as the checks name them."""
+    found = [
+        Spec(spec.kind, CLOSED_LOOP[spec.kind], spec.bound.tf(), spec.band)
+        for spec in loop.qft.magnitudes
+    ]
+    tracking = loop.qft.tracking
+    if tracking is not None:
+        found.append(Spec("tracking_upper", "F T", tracking.upper.tf(), tracking.band))
+        found.append(Spec("tracking_lower", "F T", tracking.lower.tf(), tracking.band, True))
+    return found
+
+
+class MagnitudeMargin:
+    """The question of a branch and bound: the spec's margin at least ``-tolerance`` dB."""
+
+    def __init__(self, setting: Setting, spec: Spec, check: Check) -> None:
+        self.setting, self.spec, self.check = setting, spec, check
+        # Without a prefilter F = 1: F T is T.
+        self.function = "T" if setting.design.prefilter is None else spec.function
+
+    def _margin(self, loop: Loop) -> Interval:
+        value = log10_function(loop, self.function)
+        limit = loop.log10_magnitude(("Nb",), ("Db",))
+        return _DB * (value - limit if self.spec.lower else limit - value)
+
+    def bound(self, lo: np.ndarray, hi: np.ndarray, chart: np.ndarray) -> np.ndarray:
+        def lower(loop: Loop) -> np.ndarray:
+            found = self._margin(loop).lo
+            return np.where(np.isnan(found), -np.inf, found)
+
+        return self.setting.over(lo, hi, chart, lower, bound=self.spec.bound)
+
+    def spread(self, lo: np.ndarray, hi: np.ndarray, chart: np.ndarray) -> np.ndarray:
+        def width(loop: Loop) -> np.ndarray:
+            margin = self._margin(loop)
+            with np.errstate(invalid="ignore"):
+                return margin.hi - margin.lo
+
+        return self.setting.over(lo, hi, chart, width, bound=self.spec.bound)
+
+    def confirm(self, points: np.ndarray, chart: np.ndarray) -> np.ndarray:
+        """The sampled certificate's margin (dB) at each point's plant and frequency."""
+        w = frequencies(points, chart)
+        plant = self.setting.plant.evaluate(self.setting.samples(points))
+        closed = pointwise(plant, self.setting.design, w)
+        return self.check.margin(self.check.value(closed), self.check.limit(w), w)[0]
+
+
+def polish(question: MagnitudeMargin, outcome: Outcome, region: Region) -> Outcome:
+    """A refuted outcome's counterexample moved to the least margin nearby (a bounded local
+    search in floating point from it, inside its chart's region): where the spec fails worst,
+    as the sampled certificate's refinement reports it."""
+    if outcome.point is None or outcome.chart is None:
+        return outcome
+    rows = region.chart == outcome.chart
+    bounds = list(zip(region.lo[rows][0], region.hi[rows][0], strict=True))
+    chart = np.array([outcome.chart])
+
+    def margin(x: np.ndarray) -> float:
+        value = float(question.confirm(x[None, :], chart)[0])
+        return value if np.isfinite(value) else outcome.worst_db
+
+    found = optimize.minimize(margin, outcome.point, method="L-BFGS-B", bounds=bounds,
+                              options={"maxiter": settings.PROOF_POLISH_ITERATIONS})  # fmt: skip
+    if not found.fun < outcome.worst_db:
+        return outcome
+    return dataclasses.replace(outcome, worst_db=float(found.fun), point=np.asarray(found.x))

@@ -1,0 +1,137 @@
+"""The proof level of the certificate: :func:`prove`.
+
+Closed-loop stability by zero exclusion (:mod:`.stability`) and every magnitude spec of the
+scope (:mod:`.magnitude`), each by a best-first branch and bound over (ω, q) with rigorous
+interval enclosures (:mod:`.intervals`, :mod:`.enclose`, :mod:`.charts`) under the budget of
+:class:`~.search.ProofOptions`. What it cannot enclose (a state-space or callable plant, the
+mixed-sensitivity norm, the time-domain specs) is ``undecided``, with the reason: never
+``proven``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from tuner.certificate.checks import checks_of
+from tuner.certificate.proof.boxes import Setting, frequencies
+from tuner.certificate.proof.enclose import Unenclosable
+from tuner.certificate.proof.magnitude import MagnitudeMargin, polish, specs_of
+from tuner.certificate.proof.search import Outcome, ProofOptions, search
+from tuner.certificate.proof.stability import Poles, prove_stability, why_undecidable
+from tuner.certificate.proof.verdicts import REFUTED, UNDECIDED, Proof, ProofResult
+from tuner.certificate.results import Scope
+from tuner.designs import Design
+from tuner.lti import poly
+from tuner.spec.plant import Samples
+from tuner.spec.problem import Loop
+from tuner.spec.specs import TIME_SPECS
+
+STABILITY = ("closed-loop stability", "0 outside p(jw, Q) = Dc Dp + Nc Np e^{-s tau} for w >= 0")
+TIME_REASON = "time-domain specs are judged by the sampled step scorer only"
+HINF_REASON = "the mixed-sensitivity norm is not enclosed yet (the sampled certificate judges it)"
+
+
+def prove(
+    loop: Loop, design: Design, *, scope: Scope | str = Scope.ALL,
+    options: ProofOptions | None = None,
+) -> Proof:  # fmt: skip
+    """Prove or refute ``design`` on ``loop`` over the whole parameter box and every frequency.
+
+    Parameters
+    ----------
+    loop, design
+        The loop (plant family and specs) and the design (controller, prefilter).
+    scope
+        Which specs decide, as for the sampled certificate (:class:`Scope`).
+    options
+        The branch and bound's budget per question (default :class:`ProofOptions`).
+
+    Returns
+    -------
+    Proof
+        Per question ``proven``, ``refuted`` (a counterexample confirmed in floating point) or
+        ``undecided`` (the region left open and the budget that stopped it).
+    """
+    scope, options = Scope(scope), options or ProofOptions()
+    setting = Setting.of(loop.plant, design)
+    nominal = loop.plant.evaluate(loop.plant.nominal_sample())
+    checks = [c for c in checks_of(loop, design, nominal, scope) if c.decides]
+    budget = dataclasses.asdict(options)
+    share = _Share(options, 1 + len(checks))
+    try:
+        stability = _stability(setting, share.next())
+        specs = tuple(_spec(setting, loop, check, share.next()) for check in checks)
+    except Unenclosable as exc:
+        stability = ProofResult(*STABILITY, UNDECIDED, reason=str(exc))
+        specs = tuple(ProofResult(c.name, c.description, UNDECIDED, reason=str(exc))
+                      for c in checks)  # fmt: skip
+    timed = tuple(
+        ProofResult(name, TIME_SPECS[name], UNDECIDED, reason=TIME_REASON)
+        for name in loop.time.limits()
+    )
+    return Proof(stability, specs + timed, str(scope), setting.meet, budget)
+
+
+class _Share:
+    """The proof's seconds shared out: each question gets the time left over the questions left
+    (one that ends early leaves its time to the next)."""
+
+    def __init__(self, options: ProofOptions, questions: int) -> None:
+        self.options, self.left = options, questions
+        self.deadline = time.perf_counter() + options.seconds
+
+    def next(self) -> ProofOptions:
+        seconds = max(0.0, self.deadline - time.perf_counter()) / max(self.left, 1)
+        self.left -= 1
+        return dataclasses.replace(self.options, seconds=seconds)
+
+
+def _stability(setting: Setting, options: ProofOptions) -> ProofResult:
+    reason = why_undecidable(setting)
+    if reason is not None:
+        return ProofResult(*STABILITY, UNDECIDED, reason=reason)
+    prefilter = setting.design.prefilter
+    if prefilter is not None and not poly.hurwitz([prefilter.den])[0]:
+        return ProofResult(*STABILITY, REFUTED, reason="the prefilter is unstable")
+    outcome, poles, at = prove_stability(setting, options)
+    return _result(STABILITY, outcome, at, poles=poles, margin=False)
+
+
+def _spec(setting: Setting, loop: Loop, check, options: ProofOptions) -> ProofResult:
+    spec = next((s for s in specs_of(loop) if s.name == check.name), None)
+    if spec is None:
+        return ProofResult(check.name, check.description, UNDECIDED, reason=HINF_REASON)
+    if check.unbounded:
+        return ProofResult(check.name, check.description, UNDECIDED, reason=check.unbounded)
+    region = setting.region(spec.band.low, spec.band.high)
+    question = MagnitudeMargin(setting, spec, check)
+    outcome = search(question, region, options)
+    if outcome.status == REFUTED:
+        outcome = polish(question, outcome, region)
+    at = None if outcome.point is None else setting.samples(outcome.point[None, :])
+    return _result((check.name, check.description), outcome, at)
+
+
+def _result(
+    names: tuple[str, str], outcome: Outcome, at: Samples | None, *, poles: Poles | None = None,
+    margin: bool = True,
+) -> ProofResult:  # fmt: skip
+    """A verdict from a branch and bound's outcome and the point it names."""
+    frequency = real_part = None
+    if poles is not None:
+        frequency = float(abs(poles.rightmost[0].imag))
+        real_part = float(poles.rightmost[0].real)
+    elif outcome.point is not None:
+        frequency = float(frequencies(outcome.point[None, :], np.array([outcome.chart]))[0])
+
+    def finite(value: float) -> float | None:
+        return float(value) if margin and np.isfinite(value) else None
+
+    return ProofResult(
+        *names, outcome.status, finite(outcome.worst_db), finite(outcome.lower_db), frequency,
+        None if at is None else at.point(0), real_part, outcome.open_fraction, outcome.boxes,
+        outcome.seconds, outcome.stopped_by,
+    )  # fmt: skip

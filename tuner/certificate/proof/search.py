@@ -1,0 +1,192 @@
+"""Best-first branch and bound over boxes of (chart variable, uncertain parameters).
+
+A :class:`Question` bounds a margin from below over boxes (rigorous enclosures) and computes it
+at points (ordinary floating point). The search keeps the open boxes, splits the worst ones first
+(lowest lower bound), confirms the margin at their centres, and stops when every box is proven
+(lower bound at least ``-tolerance``), when a centre fails by more than the tolerance (a
+counterexample, after ``polish`` more steps that look for a worse one nearby), or when the budget
+of boxes or seconds runs out.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from tuner import settings
+
+
+@dataclass(frozen=True)
+class ProofOptions:
+    """The budget of one branch and bound and its tolerance.
+
+    Attributes
+    ----------
+    max_boxes
+        Boxes one branch and bound evaluates at most (each a rigorous enclosure).
+    seconds
+        Wall time at most: of one branch and bound for :func:`search`, of the whole proof for
+        :func:`~tuner.certificate.proof.prove.prove` (which shares it out).
+    batch
+        Boxes split per step (evaluated as one numpy batch).
+    tolerance_db
+        A margin counts as met above ``-tolerance_db`` (the sampled certificate's tolerance).
+    polish
+        Steps the search goes on after a first counterexample, looking for a worse one.
+    """
+
+    max_boxes: int = settings.PROOF_MAX_BOXES
+    seconds: float = settings.PROOF_SECONDS
+    batch: int = settings.PROOF_BATCH
+    tolerance_db: float = settings.SPEC_TOL_DB
+    polish: int = settings.PROOF_POLISH_STEPS
+
+
+class Question(Protocol):
+    """What a branch and bound decides: ``margin >= -tolerance`` over every box."""
+
+    def bound(self, lo: np.ndarray, hi: np.ndarray, chart: np.ndarray) -> np.ndarray:
+        """A rigorous lower bound of the margin over each box, shape ``(M,)``."""
+        ...
+
+    def spread(self, lo: np.ndarray, hi: np.ndarray, chart: np.ndarray) -> np.ndarray:
+        """How loose each box's enclosure is (smaller is tighter), shape ``(M,)``: the search
+        splits a box across the side whose collapse to its middle tightens it most."""
+        ...
+
+    def confirm(self, points: np.ndarray, chart: np.ndarray) -> np.ndarray:
+        """The margin at each point, in ordinary floating point, shape ``(M,)``."""
+        ...
+
+
+@dataclass(frozen=True)
+class Region:
+    """Boxes: ``lo``, ``hi`` of shape ``(M, D)`` (chart variable first) and their ``chart``."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    chart: np.ndarray
+
+    def take(self, index: np.ndarray) -> Region:
+        return Region(self.lo[index], self.hi[index], self.chart[index])
+
+    def join(self, other: Region) -> Region:
+        return Region(
+            np.vstack([self.lo, other.lo]),
+            np.vstack([self.hi, other.hi]),
+            np.concatenate([self.chart, other.chart]),
+        )
+
+    @property
+    def centres(self) -> np.ndarray:
+        return 0.5 * self.lo + 0.5 * self.hi
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How a branch and bound ended.
+
+    ``status`` is ``proven``, ``refuted`` or ``undecided``; ``lower_db`` the least rigorous lower
+    bound over the open (or, when proven, all) boxes; ``worst_db`` the least margin confirmed at
+    a point, with the point (chart variable first) and its chart; ``open_fraction`` the volume
+    left open (each chart's region counts as one); ``stopped_by`` names the budget that ran out.
+    """
+
+    status: str
+    lower_db: float
+    worst_db: float
+    point: np.ndarray | None
+    chart: int | None
+    open_fraction: float
+    boxes: int
+    seconds: float
+    stopped_by: str | None
+
+
+def _axes(question: Question, region: Region, scale: np.ndarray) -> np.ndarray:
+    """The side to split each box across: the one whose collapse to its middle tightens the
+    enclosure most (the widest side, relative to the chart's region, where none does)."""
+    count, sides = region.lo.shape
+    lo = np.repeat(region.lo[None], sides, axis=0)
+    hi = np.repeat(region.hi[None], sides, axis=0)
+    middle = region.centres
+    for side in range(sides):
+        lo[side, :, side] = middle[:, side]
+        hi[side, :, side] = middle[:, side]
+    spread = question.spread(
+        lo.reshape(-1, sides), hi.reshape(-1, sides), np.tile(region.chart, sides)
+    ).reshape(sides, count)
+    spread = np.where(np.isnan(spread), np.inf, spread)
+    widths = (region.hi - region.lo) / scale[region.chart]
+    spread = np.where(widths.T > 0.0, spread, np.inf)
+    best = np.argmin(spread, axis=0)
+    tied = np.all(spread == spread[best, np.arange(count)], axis=0)
+    return np.where(tied, np.argmax(widths, axis=1), best)
+
+
+def _split(region: Region, axis: np.ndarray) -> Region:
+    """Each box halved across its side ``axis``."""
+    rows = np.arange(region.lo.shape[0])
+    middle = 0.5 * region.lo[rows, axis] + 0.5 * region.hi[rows, axis]
+    left_hi, right_lo = region.hi.copy(), region.lo.copy()
+    left_hi[rows, axis] = middle
+    right_lo[rows, axis] = middle
+    return Region(
+        np.vstack([region.lo, right_lo]),
+        np.vstack([left_hi, region.hi]),
+        np.concatenate([region.chart, region.chart]),
+    )
+
+
+def _volume(region: Region, scale: np.ndarray) -> np.ndarray:
+    return np.prod((region.hi - region.lo) / scale[region.chart], axis=1)
+
+
+def search(question: Question, start: Region, options: ProofOptions) -> Outcome:
+    """Decide ``question`` over the boxes of ``start`` (one per chart)."""
+    began = time.perf_counter()
+    scale = np.where(start.hi > start.lo, start.hi - start.lo, 1.0)
+    charts = start.lo.shape[0]
+    pending, lower = start, question.bound(start.lo, start.hi, start.chart)
+    boxes, proven_lower = charts, np.inf
+    worst = (np.inf, None, None)
+    stopped, polishing = None, None
+    while True:
+        done = lower >= -options.tolerance_db
+        if np.any(done):
+            proven_lower = min(proven_lower, float(lower[done].min()))
+            pending, lower = pending.take(~done), lower[~done]
+        if lower.size == 0 or (polishing is not None and polishing <= 0):
+            break
+        if boxes >= options.max_boxes or time.perf_counter() - began >= options.seconds:
+            stopped = "boxes" if boxes >= options.max_boxes else "seconds"
+            break
+        count = min(options.batch, lower.size)
+        chosen = np.argpartition(lower, count - 1)[:count] if count < lower.size else None
+        taken = pending if chosen is None else pending.take(chosen)
+        keep = np.zeros(lower.size, dtype=bool)
+        if chosen is not None:
+            keep[:] = True
+            keep[chosen] = False
+        margins = question.confirm(taken.centres, taken.chart)
+        at = int(np.argmin(margins))
+        if margins[at] < worst[0]:
+            worst = (float(margins[at]), taken.centres[at], int(taken.chart[at]))
+        if worst[0] < -options.tolerance_db:
+            polishing = options.polish if polishing is None else polishing - 1
+        children = _split(taken, _axes(question, taken, scale))
+        pending = pending.take(keep).join(children)
+        lower = np.concatenate([lower[keep], question.bound(children.lo, children.hi,
+                                                           children.chart)])  # fmt: skip
+        boxes += children.lo.shape[0]
+    refuted = worst[0] < -options.tolerance_db
+    status = "refuted" if refuted else ("proven" if lower.size == 0 else "undecided")
+    open_fraction = float(_volume(pending, scale).sum() / charts) if lower.size else 0.0
+    least = float(lower.min()) if lower.size else proven_lower
+    return Outcome(
+        status, least, worst[0], worst[1], worst[2], open_fraction, boxes,
+        time.perf_counter() - began, None if refuted or status == "proven" else stopped,
+    )  # fmt: skip
