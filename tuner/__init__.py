@@ -23,6 +23,8 @@ API = (
     "Evaluation",
     "Loop",
     "Problem",
+    "Proof",
+    "ProofOptions",
     "Scope",
     "SpecError",
     "Status",

@@ -34,8 +34,9 @@ from pathlib import Path
 from typing import Any
 
 from tuner import API, names
-from tuner.certificate import Certificate, Scope  # noqa: F401 (API names)
+from tuner.certificate import Certificate, Scope
 from tuner.certificate import verify as certify
+from tuner.certificate.proof import Proof, ProofOptions, prove  # noqa: F401 (API names)
 from tuner.designers import designer
 from tuner.designs import Design, Status, load_design  # noqa: F401 (API names)
 from tuner.errors import SpecError
@@ -177,13 +178,41 @@ def as_design(
     return interop.design_of(value, prefilter)
 
 
-def verify(loop: Loop, design: Design | Mapping[str, Any] | Any, **options: Any) -> Certificate:
-    """The independent certificate of ``design`` on ``loop`` (:func:`tuner.certificate.verify`).
+#: The levels of :func:`verify`: the dense sampled certificate, and the proof over the box.
+LEVELS = ("sampled", "proof")
 
-    ``design`` is a :class:`Design`, a JSON record or a python-control controller; ``options``
-    are ``random_samples``, ``seed``, ``points`` and ``scope`` (``all``, ``qft`` or ``hinf``).
+
+def verify(
+    loop: Loop, design: Design | Mapping[str, Any] | Any, level: str = "sampled", **options: Any
+) -> Certificate | Proof:
+    """The independent certificate of ``design`` on ``loop``.
+
+    ``design`` is a :class:`Design`, a JSON record or a python-control controller. ``level``
+    ``sampled`` (the default) is the dense sampled certificate (:func:`tuner.certificate.verify`);
+    its ``options`` are ``random_samples``, ``seed``, ``points`` and ``scope`` (``all``, ``qft``
+    or ``hinf``). ``proof`` proves or refutes stability and every magnitude spec over the whole
+    box and every frequency (:func:`tuner.certificate.proof.prove`, a :class:`Proof`); its
+    ``options`` are ``scope`` and ``budget`` (a :class:`ProofOptions`).
+
+    Examples
+    --------
+    >>> joint1 = load("problems/manipulator.toml").loop("joint1")
+    >>> proof = verify(joint1, joint1.reference("paper_qft").design("joint1"), level="proof")
+    >>> proof.level, proof.spec("tracking_upper").parameters
+    ('refuted', {'K': 0.825, 'T': 0.4})
     """
-    return certify(loop, as_design(design), **options)
+    if level == "sampled":
+        return certify(loop, as_design(design), **options)
+    if level != "proof":
+        raise SpecError(
+            "unknown verification level", source=_API, expected=f"one of {list(LEVELS)}", got=level
+        )
+    unknown = set(options) - {"scope", "budget"}
+    if unknown:
+        raise SpecError(f"unknown option(s) {sorted(unknown)} of level 'proof'", source=_API,
+                        expected="scope, budget")  # fmt: skip
+    return prove(loop, as_design(design), scope=options.get("scope", Scope.ALL),
+                 options=options.get("budget"))  # fmt: skip
 
 
 def certificate_from_dict(data: Mapping[str, Any]) -> Certificate:

@@ -75,6 +75,11 @@ def add_verify(commands, handlers: dict[str, Handler]) -> None:
     """``tuner verify PROBLEM --loop L --design D``."""
     sub = commands.add_parser("verify", help="certify a design against every spec of a loop")
     _design_args(sub)
+    sub.add_argument(
+        "--proof", action="store_true",
+        help="prove or refute stability and every magnitude spec over the whole parameter box "
+        "and every frequency (interval branch and bound; exit 1 unless all is proven)",
+    )  # fmt: skip
     sub.set_defaults(run=handlers["verify"])
 
 

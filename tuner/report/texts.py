@@ -14,6 +14,7 @@ from typing import Any
 
 from tuner import settings
 from tuner.certificate import Certificate, shown_margin, tolerance_note
+from tuner.certificate.proof import Proof, ProofResult
 from tuner.designs import Design, Status
 from tuner.report.text import cell, text_table, verdict
 from tuner.scoring import Evaluation
@@ -100,6 +101,43 @@ def certificate_text(loop: Loop, design: Design, certificate: Certificate) -> st
             text_table(rows),
         ]
     )
+
+
+def proof_text(loop: Loop, design: Design, proof: Proof) -> str:
+    """``tuner verify --proof``'s text: the level (proven, refuted, undecided), and per question
+    its level, the counterexample or the least margin confirmed, the rigorous lower bound, the
+    region left open and what stopped the search."""
+    budget = proof.budget
+    rows = [_proof_row(result) for result in (proof.stability, *proof.specs)]
+    notes = [f"  {r.name}: {r.reason}" for r in (proof.stability, *proof.specs) if r.reason]
+    return "\n".join(
+        [
+            f"{loop.name}: {design.method} {proof.level.upper()} at the proof level (every plant "
+            f"of the box, every frequency), scope {proof.scope}",
+            f"  budget {budget['seconds']:g} s per proof, {budget['max_boxes']} boxes per "
+            f"question; frequency charts meet at {proof.meet:.4g} rad/s",
+            f"  {tolerance_note()}; bound = rigorous lower bound of the margin over the region "
+            "proven or left open:",
+            text_table(rows),
+            *notes,
+        ]
+    )
+
+
+def _proof_row(result: ProofResult) -> dict[str, Any]:
+    at = result.parameters
+    return {
+        "spec": result.name,
+        "level": result.level,
+        "margin dB": shown_margin(result.margin_db),
+        "bound dB": result.lower_db,
+        "w rad/s": result.frequency,
+        "at": "" if at is None else " ".join(f"{k}={v:.4g}" for k, v in at.items()),
+        "open %": 100.0 * result.open_fraction,
+        "boxes": result.boxes,
+        "s": result.seconds,
+        "stopped by": result.stopped_by or "",
+    }
 
 
 def judgement_lines(loop: Loop, record: Design, everything: Certificate) -> list[str]:

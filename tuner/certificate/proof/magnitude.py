@@ -120,10 +120,13 @@ class MagnitudeMargin:
         return self.check.margin(self.check.value(closed), self.check.limit(w), w)[0]
 
 
-def polish(question: MagnitudeMargin, outcome: Outcome, region: Region) -> Outcome:
-    """A refuted outcome's counterexample moved to the least margin nearby (a bounded local
-    search in floating point from it, inside its chart's region): where the spec fails worst,
-    as the sampled certificate's refinement reports it."""
+def polish(
+    question: MagnitudeMargin, outcome: Outcome, region: Region, tolerance_db: float
+) -> Outcome:
+    """The outcome's least confirmed margin moved to the least nearby (a bounded local search in
+    floating point from it, inside its chart's region): a counterexample where the spec fails
+    worst, as the sampled certificate's refinement reports it. A margin found below the
+    tolerance refutes an undecided outcome (a proven one has none: its bound is rigorous)."""
     if outcome.point is None or outcome.chart is None:
         return outcome
     rows = region.chart == outcome.chart
@@ -138,4 +141,7 @@ def polish(question: MagnitudeMargin, outcome: Outcome, region: Region) -> Outco
                               options={"maxiter": settings.PROOF_POLISH_ITERATIONS})  # fmt: skip
     if not found.fun < outcome.worst_db:
         return outcome
-    return dataclasses.replace(outcome, worst_db=float(found.fun), point=np.asarray(found.x))
+    better = dataclasses.replace(outcome, worst_db=float(found.fun), point=np.asarray(found.x))
+    if better.worst_db < -tolerance_db and outcome.status == "undecided":
+        better = dataclasses.replace(better, status="refuted", stopped_by=None)
+    return better

@@ -109,8 +109,7 @@ def _spec(setting: Setting, loop: Loop, check, options: ProofOptions) -> ProofRe
     region = setting.region(spec.band.low, spec.band.high)
     question = MagnitudeMargin(setting, spec, check)
     outcome = search(question, region, options)
-    if outcome.status == REFUTED:
-        outcome = polish(question, outcome, region)
+    outcome = polish(question, outcome, region, options.tolerance_db)
     at = None if outcome.point is None else setting.samples(outcome.point[None, :])
     return _result((check.name, check.description), outcome, at)
 
