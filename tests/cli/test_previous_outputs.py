@@ -51,6 +51,11 @@ Issue 17:
   names K = 0.975 instead of 0.825 (``outputs/verify.txt`` and ``.json`` regenerated);
 - ``tuner --help`` lists the new ``library`` command (``help/tuner.txt`` regenerated; its own
   help is ``help/library.txt``).
+
+Issue 19, "a certificate that is a proof":
+
+- ``tuner verify`` gains ``--proof`` (``help/verify.txt`` regenerated); without it, its outputs
+  are the same.
 """
 
 from __future__ import annotations
