@@ -90,7 +90,8 @@ class MagnitudeMargin:
     def __init__(self, setting: Setting, spec: Spec, check: Check) -> None:
         self.setting, self.spec, self.check = setting, spec, check
         # Without a prefilter F = 1: F T is T.
-        self.function = "T" if setting.design.prefilter is None else spec.function
+        unfiltered = spec.function == "F T" and setting.design.prefilter is None
+        self.function = "T" if unfiltered else spec.function
 
     def _margin(self, loop: Loop) -> Interval:
         value = log10_function(loop, self.function)

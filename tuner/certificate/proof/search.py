@@ -148,7 +148,9 @@ def _volume(region: Region, scale: np.ndarray) -> np.ndarray:
 def search(question: Question, start: Region, options: ProofOptions) -> Outcome:
     """Decide ``question`` over the boxes of ``start`` (one per chart)."""
     began = time.perf_counter()
-    scale = np.where(start.hi > start.lo, start.hi - start.lo, 1.0)
+    # Each chart's region, by chart number, for widths relative to it.
+    scale = np.ones((2, start.lo.shape[1]))
+    scale[start.chart] = np.where(start.hi > start.lo, start.hi - start.lo, 1.0)
     charts = start.lo.shape[0]
     pending, lower = start, question.bound(start.lo, start.hi, start.chart)
     boxes, proven_lower = charts, np.inf
