@@ -40,7 +40,7 @@ def _worst(kind: str) -> float:
         values = np.abs(f(k, 1j * w))
         i = int(np.argmax(values))
         lo, hi = np.log10(w[max(i - 1, 0)]), np.log10(w[min(i + 1, w.size - 1)])
-        found = minimize_scalar(lambda x: -abs(f(k, 1j * 10**x)), bounds=(lo, hi),
+        found = minimize_scalar(lambda x, k=k: -abs(f(k, 1j * 10**x)), bounds=(lo, hi),
                                 method="bounded", options={"xatol": 1e-10})  # fmt: skip
         best = max(best, values[i], -found.fun)
     return best

@@ -28,7 +28,7 @@ def _kharitonov_stable(box: dict[str, tuple[float, float]]) -> bool:
     """The four Kharitonov polynomials of the monic cubic, all Hurwitz (numpy roots)."""
     patterns = ((0, 0, 1), (1, 1, 0), (1, 0, 0), (0, 1, 1))  # a0, a1, a2: 0 = low, 1 = high
     for pattern in patterns:
-        a0, a1, a2 = (box[name][end] for name, end in zip(("a0", "a1", "a2"), pattern))
+        a0, a1, a2 = (box[name][end] for name, end in zip(("a0", "a1", "a2"), pattern, strict=True))
         if np.roots([1.0, a2, a1, a0]).real.max() >= 0.0:
             return False
     return True
@@ -72,9 +72,9 @@ def test_a_segment_with_stable_vertices_and_an_unstable_middle_is_refuted():
         assert not _unstable([1.0, b, b, 0.03 + 4.4 * vertex])
     proof = _prove(segment, {"l": (0.0, 1.0)})
     assert proof.stability.level == "refuted"
-    l = proof.stability.parameters["l"]
-    assert 0.0028 < l < 0.8972
-    assert _unstable([1.0, 0.2 + 2 * l, 0.2 + 2 * l, 0.03 + 4.4 * l])
+    at = proof.stability.parameters["l"]
+    assert 0.0028 < at < 0.8972
+    assert _unstable([1.0, 0.2 + 2 * at, 0.2 + 2 * at, 0.03 + 4.4 * at])
 
 
 def test_an_instability_in_a_small_disk_that_sampling_misses_is_refuted_inside_the_disk():
@@ -121,10 +121,10 @@ def test_every_counterexample_of_random_boxes_is_unstable_and_every_proof_agrees
     rng = np.random.default_rng(19)
     for _ in range(6):
         lows = rng.uniform(0.2, 2.0, 3)
-        box = {k: (lo, lo + w) for k, lo, w in zip(("a0", "a1", "a2"), lows, rng.uniform(0, 1, 3))}
+        widths = rng.uniform(0, 1, 3)
+        box = {k: (lo, lo + w) for k, lo, w in zip(("a0", "a1", "a2"), lows, widths, strict=True)}
         proof = _prove(CUBIC, box)
         assert proof.stability.level == ("proven" if _kharitonov_stable(box) else "refuted")
         if proof.stability.level == "refuted":
             at = proof.stability.parameters
             assert _unstable([1.0, at["a2"], at["a1"], at["a0"]])
-

@@ -123,7 +123,8 @@ class Loop:
         if plant.delay is not None:
             factors["e"] = delay_factor(plant.delay, x, chart)
         loop = cls(factors, degrees, x, chart)
-        factors["char"] = loop._characteristic()
+        factors["open_den"], factors["open_num"] = loop._open_loop()
+        factors["char"] = factors["open_den"] + factors["open_num"]
         degrees["char"] = max(degrees["Dc"] + degrees["Dp"], degrees["Nc"] + degrees["Np"])
         return loop
 
@@ -141,16 +142,11 @@ class Loop:
         open_num = open_num * monomial(self.x, self.chart, top - num_degree)
         return open_den, open_num
 
-    def _characteristic(self) -> Complex:
-        """``Dc Dp + Nc Np e``."""
-        open_den, open_num = self._open_loop()
-        return open_den + open_num
-
     def log10_return_difference(self) -> tuple[Interval, Interval]:
         """``log10 |1 + L|`` and ``log10 |1 + 1/L|`` over the boxes (the second the whole line
         in the high chart, where 1/L is unbounded): two enclosures, tight where |L| is small
         and where it is large."""
-        open_den, open_num = self._open_loop()
+        open_den, open_num = self.factors["open_den"], self.factors["open_num"]
         one_plus_l = _log10_modulus((open_num / open_den).plus_one())
         if self.chart == HIGH:
             return one_plus_l, Interval.point(np.full(np.shape(self.x.lo), np.nan))

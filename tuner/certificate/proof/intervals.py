@@ -82,16 +82,23 @@ class Interval:
         return self + (-other)
 
     def __mul__(self, other: Interval) -> Interval:
+        if other.lo is other.hi:  # a point (a controller's coefficient, a constant): 2 products
+            return self.times_point(other.lo)
+        if self.lo is self.hi:
+            return other.times_point(self.lo)
         with np.errstate(invalid="ignore", over="ignore"):
-            products = np.stack(
-                np.broadcast_arrays(
-                    self.lo * other.lo, self.lo * other.hi, self.hi * other.lo, self.hi * other.hi
-                )
-            )
-            # 0 * inf is NaN: an endpoint that is exactly 0 contributes 0 to the product.
-            lo = np.where(np.isnan(products), 0.0, products).min(axis=0)
-            hi = np.where(np.isnan(products), 0.0, products).max(axis=0)
+            a, b = self.lo * other.lo, self.lo * other.hi
+            c, d = self.hi * other.lo, self.hi * other.hi
+            # fmin/fmax skip NaN (0 * inf): the others bound the product (0 lies between them).
+            lo = np.fmin(np.fmin(a, b), np.fmin(c, d))
+            hi = np.fmax(np.fmax(a, b), np.fmax(c, d))
         return _outward(lo, hi)
+
+    def times_point(self, value: np.ndarray) -> Interval:
+        """The intervals times exact floats (a point interval's value)."""
+        with np.errstate(invalid="ignore", over="ignore"):
+            a, b = self.lo * value, self.hi * value
+            return _outward(np.fmin(a, b), np.fmax(a, b))
 
     def reciprocal(self) -> Interval:
         """``1/x``; the whole line where an interval contains 0."""
