@@ -23,14 +23,16 @@ from tuner import settings
 
 
 def _down(x: np.ndarray, steps: int = 1) -> np.ndarray:
-    for _ in range(steps):
-        x = np.nextafter(x, -np.inf)
+    with np.errstate(over="ignore"):  # the largest float steps to -inf: still outward
+        for _ in range(steps):
+            x = np.nextafter(x, -np.inf)
     return x
 
 
 def _up(x: np.ndarray, steps: int = 1) -> np.ndarray:
-    for _ in range(steps):
-        x = np.nextafter(x, np.inf)
+    with np.errstate(over="ignore"):
+        for _ in range(steps):
+            x = np.nextafter(x, np.inf)
     return x
 
 
@@ -102,7 +104,7 @@ class Interval:
 
     def reciprocal(self) -> Interval:
         """``1/x``; the whole line where an interval contains 0."""
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             lo, hi = 1.0 / self.hi, 1.0 / self.lo
         whole = self.contains_zero()
         found = _outward(lo, hi)

@@ -117,8 +117,9 @@ class MagnitudeMargin:
         """The sampled certificate's margin (dB) at each point's plant and frequency."""
         w = frequencies(points, chart)
         plant = self.setting.plant.evaluate(self.setting.samples(points))
-        closed = pointwise(plant, self.setting.design, w)
-        return self.check.margin(self.check.value(closed), self.check.limit(w), w)[0]
+        with np.errstate(all="ignore"):  # w = inf (u = 0): the margin there is NaN, -inf
+            closed = pointwise(plant, self.setting.design, w)
+            return self.check.margin(self.check.value(closed), self.check.limit(w), w)[0]
 
 
 def polish(
