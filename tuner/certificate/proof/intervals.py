@@ -221,8 +221,9 @@ class Complex:
         return Complex(self.re * x, self.im * x)
 
     def excludes_zero(self) -> np.ndarray:
-        """Whether 0 lies outside each rectangle."""
-        return ~(self.re.contains_zero() & self.im.contains_zero())
+        """Whether 0 lies outside each rectangle (never where an endpoint is NaN)."""
+        re, im = self.re, self.im
+        return (re.lo > 0.0) | (re.hi < 0.0) | (im.lo > 0.0) | (im.hi < 0.0)
 
     def modulus(self) -> Interval:
         """``|z|`` over each rectangle: from the nearest and farthest points."""
