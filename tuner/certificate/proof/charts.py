@@ -104,6 +104,9 @@ class Loop:
     degrees: dict[str, int]
     x: Interval
     chart: int
+    #: High chart only: each polynomial evaluated at ω = 1/u directly (not divided by its leading
+    #: power), tighter where ω is finite and below the polynomial's corners.
+    direct: dict[str, Complex] | None = None
 
     @classmethod
     def of(
@@ -122,7 +125,11 @@ class Loop:
         degrees = {name: len(p) - 1 for name, p in polys.items()}
         if plant.delay is not None:
             factors["e"] = delay_factor(plant.delay, x, chart)
-        loop = cls(factors, degrees, x, chart)
+        direct = None
+        if chart == HIGH:
+            w = omega(x, chart)
+            direct = {name: evaluate(p, w, LOW) for name, p in polys.items()}
+        loop = cls(factors, degrees, x, chart, direct)
         factors["open_den"], factors["open_num"] = loop._open_loop()
         factors["char"] = factors["open_den"] + factors["open_num"]
         degrees["char"] = max(degrees["Dc"] + degrees["Dp"], degrees["Nc"] + degrees["Np"])
@@ -143,30 +150,53 @@ class Loop:
         return open_den, open_num
 
     def log10_return_difference(self) -> tuple[Interval, Interval]:
-        """``log10 |1 + L|`` and ``log10 |1 + 1/L|`` over the boxes (the second the whole line
-        in the high chart, where 1/L is unbounded): two enclosures, tight where |L| is small
-        and where it is large."""
-        open_den, open_num = self.factors["open_den"], self.factors["open_num"]
-        one_plus_l = _log10_modulus((open_num / open_den).plus_one())
+        """``log10 |1 + L|`` and ``log10 |1 + 1/L|`` over the boxes: enclosures tight where |L|
+        is small and where it is large (in the high chart, where 1/L is unbounded, the second
+        only from the characteristic polynomial). L is divided out factor by factor (a real
+        factor, such as a gain parameter, then occurs once; ``1/e = conj(e)`` for a dead
+        time)."""
+        f, d = self.factors, self.degrees
+        top = max(d["Dc"] + d["Dp"], d["Nc"] + d["Np"])
+        numerator = f["Nc"] * f["Np"] * monomial(self.x, self.chart, top - d["Nc"] - d["Np"])
+        if "e" in f:
+            numerator = numerator * f["e"]
+        aligned = monomial(self.x, self.chart, top - d["Dc"] - d["Dp"])
+        gain = numerator / (f["Dc"] * aligned) / f["Dp"]
+        # 1 + L = p/(Dc Dp) and 1 + 1/L = p/(Nc Np e): a third form of each, from p's modulus.
+        characteristic = _log10_modulus(f["char"])
+        by_p = characteristic - _log10_modulus(f["open_den"])
+        by_p_inverse = characteristic - _log10_modulus(f["open_num"])
+        one_plus_l = _log10_modulus(gain.plus_one()).meet(by_p)
         if self.chart == HIGH:
-            return one_plus_l, Interval.point(np.full(np.shape(self.x.lo), np.nan))
-        return one_plus_l, _log10_modulus((open_den / open_num).plus_one())
+            return one_plus_l, by_p_inverse
+        inverse = f["Dc"] * f["Dp"] / f["Nc"] / f["Np"]
+        if "e" in f:
+            inverse = inverse * f["e"].conjugate()
+        return one_plus_l, _log10_modulus(inverse.plus_one()).meet(by_p_inverse)
 
     def log10_magnitude(self, numerator: tuple[str, ...], denominator: tuple[str, ...]) -> Interval:
-        """``log10 |prod numerator / prod denominator|`` at s = jω (dead time: modulus 1)."""
-        total = Interval.point(np.zeros(np.shape(self.x.lo)))
-        for name in numerator:
-            total = total + _log10_modulus(self.factors[name])
-        for name in denominator:
-            total = total - _log10_modulus(self.factors[name])
-        if self.chart == HIGH:
-            excess = sum(self.degrees[n] for n in numerator) - sum(
-                self.degrees[n] for n in denominator
-            )
-            # ω^excess = u^(-excess): log10 ω = -log10 u.
-            log_u = log10_positive(self.x.lo, self.x.hi)
-            total = total - Interval.point(float(excess)) * log_u
-        return total
+        """``log10 |prod numerator / prod denominator|`` at s = jω (dead time: modulus 1); in
+        the high chart both from the normalised factors and directly, intersected."""
+        total = _log_ratio(self.factors, numerator, denominator)
+        if self.chart == LOW:
+            return total
+        excess = sum(self.degrees[n] for n in numerator) - sum(self.degrees[n] for n in denominator)
+        # ω^excess = u^(-excess): log10 ω = -log10 u.
+        log_u = log10_positive(self.x.lo, self.x.hi)
+        total = total - Interval.point(float(excess)) * log_u
+        return total.meet(_log_ratio(self.direct, numerator, denominator))
+
+
+def _log_ratio(
+    factors: dict[str, Complex], numerator: tuple[str, ...], denominator: tuple[str, ...]
+) -> Interval:
+    total = None
+    for names, sign in ((numerator, 1.0), (denominator, -1.0)):
+        for name in names:
+            term = _log10_modulus(factors[name])
+            term = term if sign > 0 else -term
+            total = term if total is None else total + term
+    return total
 
 
 def _log10_modulus(z: Complex) -> Interval:

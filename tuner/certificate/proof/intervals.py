@@ -77,7 +77,7 @@ class Interval:
         return Interval(-self.hi, -self.lo)
 
     def __add__(self, other: Interval) -> Interval:
-        with np.errstate(invalid="ignore"):
+        with np.errstate(invalid="ignore", over="ignore"):
             return _outward(self.lo + other.lo, self.hi + other.hi)
 
     def __sub__(self, other: Interval) -> Interval:
@@ -141,6 +141,13 @@ class Interval:
     def mignitude(self) -> np.ndarray:
         """``min |x|`` over each interval (0 where it contains 0)."""
         return np.where(self.contains_zero(), 0.0, np.minimum(np.abs(self.lo), np.abs(self.hi)))
+
+    def meet(self, other: Interval) -> Interval:
+        """The intersection of two enclosures of one quantity (a NaN endpoint counts as
+        unbounded)."""
+        lo = np.maximum(np.nan_to_num(self.lo, nan=-np.inf), np.nan_to_num(other.lo, nan=-np.inf))
+        hi = np.minimum(np.nan_to_num(self.hi, nan=np.inf), np.nan_to_num(other.hi, nan=np.inf))
+        return Interval(lo, hi)
 
     def hull(self, other: Interval) -> Interval:
         """The smallest intervals holding both."""
@@ -206,11 +213,17 @@ class Complex:
         )
 
     def __truediv__(self, other: Complex) -> Complex:
-        """``z / w = z conj(w) / |w|^2`` (the whole plane where a rectangle ``w`` holds 0)."""
+        """``z / w = z conj(w) / |w|^2`` (the whole plane where a rectangle ``w`` holds 0); by
+        a real ``w`` (an exactly zero imaginary part), each part divided once."""
+        if other.im.lo is other.im.hi and not np.any(other.im.lo):
+            return Complex(self.re / other.re, self.im / other.re)
         size = other.re.square() + other.im.square()
         re = self.re * other.re + self.im * other.im
         im = self.im * other.re - self.re * other.im
         return Complex(re / size, im / size)
+
+    def conjugate(self) -> Complex:
+        return Complex(self.re, -self.im)
 
     def plus_one(self) -> Complex:
         """``1 + z``."""

@@ -27,13 +27,6 @@ from tuner.spec.problem import Loop as SpecLoop
 from tuner.spec.specs import Band
 
 
-def _meet(a: Interval, b: Interval) -> Interval:
-    """The intersection of two enclosures of one quantity (an undefined one is the line)."""
-    a_lo, a_hi = np.nan_to_num(a.lo, nan=-np.inf), np.nan_to_num(a.hi, nan=np.inf)
-    b_lo, b_hi = np.nan_to_num(b.lo, nan=-np.inf), np.nan_to_num(b.hi, nan=np.inf)
-    return Interval(np.maximum(a_lo, b_lo), np.minimum(a_hi, b_hi))
-
-
 def log10_function(loop: Loop, function: str) -> Interval:
     """``log10 |function(jω)|`` over the boxes, for a name of the checks' closed-loop functions.
 
@@ -54,7 +47,8 @@ def log10_function(loop: Loop, function: str) -> Interval:
         "P S": (plant - by_l, zero - (controller + by_inverse)),
         "C S": (controller - by_l, zero - (plant + by_inverse)),
     }
-    return _meet(*forms[function])
+    first, second = forms[function]
+    return first.meet(second)
 
 
 _DB = Interval.point(20.0)
