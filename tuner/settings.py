@@ -352,7 +352,7 @@ PROOF_TRIG_SLACK = 1e-12
 PROOF_MAX_BOXES = 400_000
 PROOF_SECONDS = 8.0
 #: Boxes split per step of a branch and bound (the worst first; evaluated as one numpy batch).
-PROOF_BATCH = 512
+PROOF_BATCH = 2048
 #: Steps a branch and bound goes on after its first counterexample, looking for a worse one.
 PROOF_POLISH_STEPS = 20
 #: Iterations of the local search (L-BFGS-B) that moves a counterexample to the worst nearby.

@@ -85,6 +85,8 @@ def _records() -> list[dict]:
 @pytest.mark.slow
 @pytest.mark.parametrize("record", _records(), ids=lambda r: f"{r['loop']}-{r['design']}")
 def test_every_seed_design_is_proven_or_refuted_as_its_certificate_says_within_10_s(record):
+    # joint1's QFT design meets its tracking bounds within 2e-6 dB (tracking_lower) and at DC
+    # exactly (tracking_upper): the hardest proof, about 7 s.
     loop = api.load(MANIPULATOR).loop(record["loop"])
     began = time.perf_counter()
     proof = api.verify(loop, api.as_design(record), level="proof", scope=record["scope"])
@@ -92,16 +94,7 @@ def test_every_seed_design_is_proven_or_refuted_as_its_certificate_says_within_1
     if not record["certified"]:
         assert proof.level == "refuted"
         return
-    assert proof.level != "refuted"
-    assert proof.stability.level == "proven"
-    if proof.level == "undecided":
-        # joint1's QFT design meets its tracking bounds within 2e-6 dB (tracking_lower) and at
-        # DC exactly (tracking_upper): what is left open is a sliver, never a sampled failure.
-        for result in proof.specs:
-            assert result.level in ("proven", "undecided")
-            assert result.open_fraction < 0.01
-            assert result.lower_db > -1e-3
-            assert result.margin_db >= -settings.SPEC_TOL_DB
+    assert proof.level == "proven"
 
 
 def _random_loop(rng: np.random.Generator):

@@ -64,20 +64,28 @@ class Question(Protocol):
 
 @dataclass(frozen=True)
 class Region:
-    """Boxes: ``lo``, ``hi`` of shape ``(M, D)`` (chart variable first) and their ``chart``."""
+    """Boxes: ``lo``, ``hi`` of shape ``(M, D)`` (chart variable first) and their ``chart``;
+    ``axis`` is the side a box's next split goes across when its parent chose it (each choice
+    serves two generations), else -1."""
 
     lo: np.ndarray
     hi: np.ndarray
     chart: np.ndarray
+    axis: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.axis is None:
+            object.__setattr__(self, "axis", np.full(self.lo.shape[0], -1))
 
     def take(self, index: np.ndarray) -> Region:
-        return Region(self.lo[index], self.hi[index], self.chart[index])
+        return Region(self.lo[index], self.hi[index], self.chart[index], self.axis[index])
 
     def join(self, other: Region) -> Region:
         return Region(
             np.vstack([self.lo, other.lo]),
             np.vstack([self.hi, other.hi]),
             np.concatenate([self.chart, other.chart]),
+            np.concatenate([self.axis, other.axis]),
         )
 
     @property
@@ -127,8 +135,18 @@ def _axes(question: Question, region: Region, scale: np.ndarray) -> np.ndarray:
     return np.where(tied, np.argmax(widths, axis=1), best)
 
 
-def _split(region: Region, axis: np.ndarray) -> Region:
-    """Each box halved across its side ``axis``."""
+def _choose(question: Question, region: Region, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The side each box is split across (its own choice, or one chosen now for the boxes that
+    have none), and the children's inherited choice (the side just chosen, else none)."""
+    axis = region.axis.copy()
+    fresh = axis < 0
+    if np.any(fresh):
+        axis[fresh] = _axes(question, region.take(fresh), scale)
+    return axis, np.where(fresh, axis, -1)
+
+
+def _split(region: Region, axis: np.ndarray, inherited: np.ndarray) -> Region:
+    """Each box halved across its side ``axis``; ``inherited``: the children's next axis."""
     rows = np.arange(region.lo.shape[0])
     middle = 0.5 * region.lo[rows, axis] + 0.5 * region.hi[rows, axis]
     left_hi, right_lo = region.hi.copy(), region.lo.copy()
@@ -138,6 +156,7 @@ def _split(region: Region, axis: np.ndarray) -> Region:
         np.vstack([region.lo, right_lo]),
         np.vstack([left_hi, region.hi]),
         np.concatenate([region.chart, region.chart]),
+        np.concatenate([inherited, inherited]),
     )
 
 
@@ -179,7 +198,7 @@ def search(question: Question, start: Region, options: ProofOptions) -> Outcome:
             worst = (float(margins[at]), taken.centres[at], int(taken.chart[at]))
         if worst[0] < -options.tolerance_db:
             polishing = options.polish if polishing is None else polishing - 1
-        children = _split(taken, _axes(question, taken, scale))
+        children = _split(taken, *_choose(question, taken, scale))
         pending = pending.take(keep).join(children)
         lower = np.concatenate([lower[keep], question.bound(children.lo, children.hi,
                                                            children.chart)])  # fmt: skip
