@@ -125,13 +125,13 @@ def _hinf_check(weights: HinfWeights, design: Design, plant: Rational) -> Check:
 
 
 #: The weighted closed-loop functions of the mixed-sensitivity stack.
-_STACK = {"WS": "S", "WU": "C S", "WT": "T"}
+STACK = {"WS": "S", "WU": "C S", "WT": "T"}
 
 
 def weighted(weights: HinfWeights) -> tuple[tuple[Callable[[np.ndarray], np.ndarray], str], ...]:
     """The (weight magnitude, closed-loop function) pairs of the mixed-sensitivity stack."""
     return tuple(
-        (fixed(tf), _STACK[name])
+        (fixed(tf), STACK[name])
         for name, tf in weights.transfer_functions().items()
         if tf is not None
     )
@@ -171,7 +171,7 @@ def improper_terms(weights: HinfWeights, design: Design, plant: Rational) -> str
         "WT": min(_excess(plant.num, plant.den) + controller, 0),
     }
     growing = [
-        f"W_{name[1]} {_STACK[name]}"
+        f"W_{name[1]} {STACK[name]}"
         for name, tf in weights.transfer_functions().items()
         if tf is not None
         and _excess(np.array([tf.num]), np.array([tf.den])) + function_excess[name] > 0

@@ -99,3 +99,22 @@ def test_the_seed_papers_qft_design_on_joint1_is_refuted_near_the_published_wors
     sampled = api.verify(joint1, paper).spec("tracking_upper")
     assert found.margin_db <= sampled.margin_db + 1e-6
     assert proof.stability.level == "proven"
+
+
+@pytest.mark.parametrize("max_norm", [0.51, 0.49])
+def test_the_mixed_sensitivity_norm_is_proven_above_its_supremum_and_refuted_below(max_norm):
+    # W_S = 0.5 on K/(s + 1) under C = 1: |S|^2 = (1 + w^2)/((1 + K)^2 + w^2) rises to 1 as
+    # w -> inf (hand derivation), so the norm is 0.5, approached only at infinity.
+    loop = api.loop(
+        "weighted", plant="K/(s + 1)", parameters={"K": [1, 2]},
+        hinf={"WS": "0.5", "max_norm": max_norm},
+    )  # fmt: skip
+    result = api.verify(loop, Design(TF((1.0,), (1.0,))), level="proof").spec("hinf_norm")
+    if max_norm > 0.5:
+        assert result.level == "proven"
+        assert result.lower_db >= -1e-6
+        return
+    assert result.level == "refuted"
+    assert 20 * math.log10(max_norm / 0.5) <= result.margin_db < 0.0
+    k, w = result.parameters["K"], result.frequency
+    assert 0.5 * abs((1j * w + 1) / (1j * w + 1 + k)) > max_norm

@@ -53,11 +53,11 @@ class Setting:
 
     def over(
         self, lo: np.ndarray, hi: np.ndarray, chart: np.ndarray, each: Callable[[Loop], np.ndarray],
-        *, delay_from_zero: bool = False, bound: TF | None = None,
+        *, delay_from_zero: bool = False, extra: dict[str, TF] | None = None,
     ) -> np.ndarray:  # fmt: skip
         """``each(loop)`` of every chart's boxes, in the boxes' order (``delay_from_zero``: the
-        dead time's enclosure widened down to 0; ``bound``: a spec's bound, as factors of the
-        loop)."""
+        dead time's enclosure widened down to 0; ``extra``: fixed transfer functions, a spec's
+        bound or weights, as factors of the loop)."""
         out = np.empty(lo.shape[0])
         for which in (LOW, HIGH):
             rows = chart == which
@@ -71,7 +71,7 @@ class Setting:
                 )
             x = Interval(lo[rows, 0], hi[rows, 0])
             parts = (self.design.controller, self.design.prefilter)
-            loop = Loop.of(enclosed, parts, x, int(which), bound)
+            loop = Loop.of(enclosed, parts, x, int(which), extra)
             out[rows] = each(loop)
         return out
 

@@ -111,16 +111,18 @@ class Loop:
     @classmethod
     def of(
         cls, plant: Enclosed, design: tuple[TF, TF | None], x: Interval, chart: int,
-        bound: TF | None = None,
+        extra: dict[str, TF] | None = None,
     ) -> Loop:  # fmt: skip
         """The factors over boxes: ``design`` is the controller and the prefilter (or None);
-        a spec's ``bound`` becomes the factors ``Nb`` and ``Db``."""
+        each ``extra`` fixed transfer function (a spec's bound, a weight) ``NAME: tf`` becomes
+        the factors ``NNAME`` and ``DNAME``."""
         controller, prefilter = design
         polys = {"Np": plant.num, "Dp": plant.den, "Nc": _point(controller.num),
                  "Dc": _point(controller.den)}  # fmt: skip
-        for prefix, tf in (("f", prefilter), ("b", bound)):
+        fixed = {"f": prefilter, **(extra or {})}
+        for suffix, tf in fixed.items():
             if tf is not None:
-                polys.update({f"N{prefix}": _point(tf.num), f"D{prefix}": _point(tf.den)})
+                polys.update({f"N{suffix}": _point(tf.num), f"D{suffix}": _point(tf.den)})
         factors = {name: evaluate(p, x, chart) for name, p in polys.items()}
         degrees = {name: len(p) - 1 for name, p in polys.items()}
         if plant.delay is not None:

@@ -166,6 +166,13 @@ def log10_positive(lo: np.ndarray, hi: np.ndarray) -> Interval:
         return _outward(np.log10(lo), np.log10(hi), settings.PROOF_LIBM_ULPS)
 
 
+def exp10(x: Interval) -> Interval:
+    """``10^x`` over each interval (never negative)."""
+    with np.errstate(over="ignore"):
+        found = _outward(np.power(10.0, x.lo), np.power(10.0, x.hi), settings.PROOF_LIBM_ULPS)
+    return Interval(np.maximum(found.lo, 0.0), found.hi)
+
+
 def cos(x: Interval) -> Interval:
     """``cos`` over each interval: the endpoints' values, and ±1 where the interval reaches a
     multiple of 2π (or of π plus 2π): found on the interval widened by its endpoints' rounding."""

@@ -17,10 +17,10 @@ import numpy as np
 from scipy import optimize
 
 from tuner import settings
-from tuner.certificate.checks import CLOSED_LOOP, Check
+from tuner.certificate.checks import CLOSED_LOOP, STACK, Check
 from tuner.certificate.proof.boxes import Setting, frequencies, pointwise
 from tuner.certificate.proof.charts import Loop
-from tuner.certificate.proof.intervals import Interval
+from tuner.certificate.proof.intervals import Interval, exp10, log10_positive
 from tuner.certificate.proof.search import Outcome, Region
 from tuner.lti.tf import TF
 from tuner.spec.problem import Loop as SpecLoop
@@ -52,6 +52,7 @@ def log10_function(loop: Loop, function: str) -> Interval:
 
 
 _DB = Interval.point(20.0)
+_TWO, _HALF = Interval.point(2.0), Interval.point(0.5)
 
 
 @dataclass(frozen=True)
@@ -63,6 +64,13 @@ class Spec:
     bound: TF
     band: Band
     lower: bool = False
+    #: The mixed-sensitivity norm: (weight name, weight, closed-loop function) of its stack, the
+    #: value being ``sqrt(sum |W|^2 |function|^2)`` (``function`` is then unused).
+    stack: tuple[tuple[str, TF, str], ...] = ()
+
+    def extra(self) -> dict[str, TF]:
+        """The fixed transfer functions the spec needs as factors of the loop."""
+        return {"b": self.bound, **{name: weight for name, weight, _ in self.stack}}
 
 
 def specs_of(loop: SpecLoop) -> list[Spec]:
@@ -75,6 +83,11 @@ def specs_of(loop: SpecLoop) -> list[Spec]:
     if tracking is not None:
         found.append(Spec("tracking_upper", "F T", tracking.upper.tf(), tracking.band))
         found.append(Spec("tracking_lower", "F T", tracking.lower.tf(), tracking.band, True))
+    weights = loop.hinf
+    if weights.max_norm is not None and weights.generalized is None:
+        stack = tuple((name, tf, STACK[name]) for name, tf in
+                      weights.transfer_functions().items() if tf is not None)  # fmt: skip
+        found.append(Spec("hinf_norm", "", TF((weights.max_norm,), (1.0,)), Band(), stack=stack))
     return found
 
 
@@ -87,8 +100,19 @@ class MagnitudeMargin:
         unfiltered = spec.function == "F T" and setting.design.prefilter is None
         self.function = "T" if unfiltered else spec.function
 
+    def _value(self, loop: Loop) -> Interval:
+        if not self.spec.stack:
+            return log10_function(loop, self.function)
+        total = None
+        for name, _, function in self.spec.stack:
+            weight = loop.log10_magnitude((f"N{name}",), (f"D{name}",))
+            term = weight + log10_function(loop, function)
+            power = exp10(_TWO * term)
+            total = power if total is None else total + power
+        return _HALF * log10_positive(np.maximum(total.lo, 0.0), total.hi)
+
     def _margin(self, loop: Loop) -> Interval:
-        value = log10_function(loop, self.function)
+        value = self._value(loop)
         limit = loop.log10_magnitude(("Nb",), ("Db",))
         return _DB * (value - limit if self.spec.lower else limit - value)
 
@@ -97,7 +121,7 @@ class MagnitudeMargin:
             found = self._margin(loop).lo
             return np.where(np.isnan(found), -np.inf, found)
 
-        return self.setting.over(lo, hi, chart, lower, bound=self.spec.bound)
+        return self.setting.over(lo, hi, chart, lower, extra=self.spec.extra())
 
     def spread(self, lo: np.ndarray, hi: np.ndarray, chart: np.ndarray) -> np.ndarray:
         def width(loop: Loop) -> np.ndarray:
@@ -105,7 +129,7 @@ class MagnitudeMargin:
             with np.errstate(invalid="ignore"):
                 return margin.hi - margin.lo
 
-        return self.setting.over(lo, hi, chart, width, bound=self.spec.bound)
+        return self.setting.over(lo, hi, chart, width, extra=self.spec.extra())
 
     def confirm(self, points: np.ndarray, chart: np.ndarray) -> np.ndarray:
         """The sampled certificate's margin (dB) at each point's plant and frequency."""

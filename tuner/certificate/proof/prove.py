@@ -31,7 +31,9 @@ from tuner.spec.specs import TIME_SPECS
 
 STABILITY = ("closed-loop stability", "0 outside p(jw, Q) = Dc Dp + Nc Np e^{-s tau} for w >= 0")
 TIME_REASON = "time-domain specs are judged by the sampled step scorer only"
-HINF_REASON = "the mixed-sensitivity norm is not enclosed yet (the sampled certificate judges it)"
+HINF_REASON = (
+    "the closed loop of a generalized plant is not enclosed yet (the sampled certificate judges it)"
+)
 
 
 def prove(
