@@ -12,10 +12,15 @@ import math
 from fractions import Fraction
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tuner.certificate.proof.intervals import Complex, Interval, cos, sin
+
+#: The kernel's callers evaluate under np.errstate(all="ignore") (0 * inf, overflow to infinity
+#: are outward by design): the tests too.
+pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
 
 finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_infinity=False)
 unit = st.floats(min_value=0.0, max_value=1.0)

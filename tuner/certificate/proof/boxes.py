@@ -59,21 +59,25 @@ class Setting:
         dead time's enclosure widened down to 0; ``extra``: fixed transfer functions, a spec's
         bound or weights, as factors of the loop)."""
         out = np.empty(lo.shape[0])
-        for which in (LOW, HIGH):
-            rows = chart == which
-            if not np.any(rows):
-                continue
-            enclosed = enclose(self.plant, lo[rows, 1:], hi[rows, 1:])
-            if delay_from_zero and enclosed.delay is not None:
-                zero = np.zeros_like(enclosed.delay.hi)
-                enclosed = type(enclosed)(
-                    enclosed.num, enclosed.den, Interval(zero, enclosed.delay.hi)
-                )
-            x = Interval(lo[rows, 0], hi[rows, 0])
-            parts = (self.design.controller, self.design.prefilter)
-            loop = Loop.of(enclosed, parts, x, int(which), extra)
-            out[rows] = each(loop)
+        with np.errstate(all="ignore"):  # overflow to infinity is outward (.intervals)
+            for which in (LOW, HIGH):
+                rows = chart == which
+                if np.any(rows):
+                    out[rows] = self._each_chart(lo[rows], hi[rows], int(which), each,
+                                                 delay_from_zero, extra)  # fmt: skip
         return out
+
+    def _each_chart(
+        self, lo: np.ndarray, hi: np.ndarray, chart: int, each: Callable[[Loop], np.ndarray],
+        delay_from_zero: bool, extra: dict[str, TF] | None,
+    ) -> np.ndarray:  # fmt: skip
+        """``each(loop)`` of one chart's boxes."""
+        enclosed = enclose(self.plant, lo[:, 1:], hi[:, 1:])
+        if delay_from_zero and enclosed.delay is not None:
+            zero = np.zeros_like(enclosed.delay.hi)
+            enclosed = type(enclosed)(enclosed.num, enclosed.den, Interval(zero, enclosed.delay.hi))
+        parts = (self.design.controller, self.design.prefilter)
+        return each(Loop.of(enclosed, parts, Interval(lo[:, 0], hi[:, 0]), chart, extra))
 
     def samples(self, points: np.ndarray) -> Samples:
         """The parameter points of ``(M, D)`` points (chart variable first)."""

@@ -8,7 +8,9 @@ but not correctly rounded: their endpoints move ``settings.PROOF_LIBM_ULPS`` ste
 undefined endpoint (NaN, say ``0 * inf``) becomes the whole line, never a narrower interval.
 
 Arrays broadcast as numpy's do: an :class:`Interval` of shape ``(M,)`` holds M intervals (one per
-box of a branch and bound).
+box of a branch and bound). The hot operations set no ``np.errstate`` of their own (its cost per
+call is that of the operation on a small batch): callers evaluate under ``np.errstate(all=
+"ignore")``, since an overflow to infinity is outward and a 0 * inf is handled.
 """
 
 from __future__ import annotations
@@ -23,24 +25,23 @@ from tuner import settings
 
 
 def _down(x: np.ndarray, steps: int = 1) -> np.ndarray:
-    with np.errstate(over="ignore"):  # the largest float steps to -inf: still outward
-        for _ in range(steps):
-            x = np.nextafter(x, -np.inf)
+    for _ in range(steps):
+        x = np.nextafter(x, -np.inf)
     return x
 
 
 def _up(x: np.ndarray, steps: int = 1) -> np.ndarray:
-    with np.errstate(over="ignore"):
-        for _ in range(steps):
-            x = np.nextafter(x, np.inf)
+    for _ in range(steps):
+        x = np.nextafter(x, np.inf)
     return x
 
 
 def _outward(lo: np.ndarray, hi: np.ndarray, steps: int = 1) -> Interval:
     """``[lo, hi]`` widened by ``steps`` ulps each side; NaN endpoints widen to infinity."""
-    with np.errstate(invalid="ignore"):
-        lo = np.where(np.isnan(lo), -np.inf, _down(lo, steps))
-        hi = np.where(np.isnan(hi), np.inf, _up(hi, steps))
+    lo, hi = _down(lo, steps), _up(hi, steps)
+    if np.isnan(lo).any() or np.isnan(hi).any():
+        lo = np.where(np.isnan(lo), -np.inf, lo)
+        hi = np.where(np.isnan(hi), np.inf, hi)
     return Interval(lo, hi)
 
 
@@ -77,8 +78,7 @@ class Interval:
         return Interval(-self.hi, -self.lo)
 
     def __add__(self, other: Interval) -> Interval:
-        with np.errstate(invalid="ignore", over="ignore"):
-            return _outward(self.lo + other.lo, self.hi + other.hi)
+        return _outward(self.lo + other.lo, self.hi + other.hi)
 
     def __sub__(self, other: Interval) -> Interval:
         return self + (-other)
@@ -88,19 +88,17 @@ class Interval:
             return self.times_point(other.lo)
         if self.lo is self.hi:
             return other.times_point(self.lo)
-        with np.errstate(invalid="ignore", over="ignore"):
-            a, b = self.lo * other.lo, self.lo * other.hi
-            c, d = self.hi * other.lo, self.hi * other.hi
-            # fmin/fmax skip NaN (0 * inf): the others bound the product (0 lies between them).
-            lo = np.fmin(np.fmin(a, b), np.fmin(c, d))
-            hi = np.fmax(np.fmax(a, b), np.fmax(c, d))
+        a, b = self.lo * other.lo, self.lo * other.hi
+        c, d = self.hi * other.lo, self.hi * other.hi
+        # fmin/fmax skip NaN (0 * inf): the others bound the product (0 lies between them).
+        lo = np.fmin(np.fmin(a, b), np.fmin(c, d))
+        hi = np.fmax(np.fmax(a, b), np.fmax(c, d))
         return _outward(lo, hi)
 
     def times_point(self, value: np.ndarray) -> Interval:
         """The intervals times exact floats (a point interval's value)."""
-        with np.errstate(invalid="ignore", over="ignore"):
-            a, b = self.lo * value, self.hi * value
-            return _outward(np.fmin(a, b), np.fmax(a, b))
+        a, b = self.lo * value, self.hi * value
+        return _outward(np.fmin(a, b), np.fmax(a, b))
 
     def reciprocal(self) -> Interval:
         """``1/x``; the whole line where an interval contains 0."""
