@@ -86,7 +86,7 @@ def _records() -> list[dict]:
 @pytest.mark.parametrize("record", _records(), ids=lambda r: f"{r['loop']}-{r['design']}")
 def test_every_seed_design_is_proven_or_refuted_as_its_certificate_says_within_10_s(record):
     # joint1's QFT design meets its tracking bounds within 2e-6 dB (tracking_lower) and at DC
-    # exactly (tracking_upper): the hardest proof, about 7 s.
+    # exactly (tracking_upper): the hardest proof, 7 to 9 s of the 9 s budget.
     loop = api.load(MANIPULATOR).loop(record["loop"])
     began = time.perf_counter()
     proof = api.verify(loop, api.as_design(record), level="proof", scope=record["scope"])
