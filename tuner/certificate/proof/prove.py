@@ -65,7 +65,7 @@ def prove(
     share = _Share(options, 1 + len(checks))
     try:
         stability = _stability(setting, share.next())
-        specs = tuple(_spec(setting, loop, check, share.next()) for check in checks)
+        specs = _specs(setting, loop, checks, share)
     except Unenclosable as exc:
         stability = ProofResult(*STABILITY, UNDECIDED, reason=str(exc))
         specs = tuple(ProofResult(c.name, c.description, UNDECIDED, reason=str(exc))
@@ -85,7 +85,10 @@ class _Share:
         self.options, self.left = options, questions
         self.deadline = time.perf_counter() + options.seconds
 
-    def next(self) -> ProofOptions:
+    def next(self, questions: int | None = None) -> ProofOptions:
+        """The budget of the next question (of ``questions`` sharing what is left, if given)."""
+        if questions is not None:
+            self.left = questions
         seconds = max(0.0, self.deadline - time.perf_counter()) / max(self.left, 1)
         self.left -= 1
         return dataclasses.replace(self.options, seconds=seconds)
@@ -102,15 +105,38 @@ def _stability(setting: Setting, options: ProofOptions) -> ProofResult:
     return _result(STABILITY, outcome, at, poles=poles, margin=False)
 
 
-def _spec(setting: Setting, loop: Loop, check, options: ProofOptions) -> ProofResult:
-    spec = next((s for s in specs_of(loop) if s.name == check.name), None)
-    if spec is None:
-        return ProofResult(check.name, check.description, UNDECIDED, reason=HINF_REASON)
-    if check.unbounded:
-        return ProofResult(check.name, check.description, UNDECIDED, reason=check.unbounded)
-    region = setting.region(spec.band.low, spec.band.high)
-    question = MagnitudeMargin(setting, spec, check)
-    outcome = search(question, region, options)
+def _specs(setting: Setting, loop: Loop, checks: list, share: _Share) -> tuple[ProofResult, ...]:
+    """Every spec's verdict: each searched with its share of the time, then the ones the time
+    stopped resumed with what the others left (so that time goes where it is needed)."""
+    found: list[ProofResult | tuple] = []
+    for check in checks:
+        spec = next((s for s in specs_of(loop) if s.name == check.name), None)
+        if spec is None or check.unbounded:
+            reason = HINF_REASON if spec is None else check.unbounded
+            found.append(ProofResult(check.name, check.description, UNDECIDED, reason=reason))
+            share.next()
+            continue
+        region = setting.region(spec.band.low, spec.band.high)
+        question = MagnitudeMargin(setting, spec, check)
+        found.append((check, question, region, search(question, region, share.next())))
+    stopped = [i for i, f in enumerate(found) if isinstance(f, tuple) and _by_time(f[3])]
+    for count, i in enumerate(stopped):
+        check, question, region, outcome = found[i]
+        options = share.next(len(stopped) - count)
+        found[i] = (check, question, region, search(question, region, options, outcome.state))
+    return tuple(f if isinstance(f, ProofResult) else _finish(setting, *f, share.options)
+                 for f in found)  # fmt: skip
+
+
+def _by_time(outcome: Outcome) -> bool:
+    return outcome.status == UNDECIDED and outcome.stopped_by == "seconds"
+
+
+def _finish(
+    setting: Setting, check, question: MagnitudeMargin, region, outcome: Outcome,
+    options: ProofOptions,
+) -> ProofResult:  # fmt: skip
+    """The verdict of a spec's search, its least margin moved to the worst nearby."""
     outcome = polish(question, outcome, region, options.tolerance_db)
     at = None if outcome.point is None else setting.samples(outcome.point[None, :])
     return _result((check.name, check.description), outcome, at)

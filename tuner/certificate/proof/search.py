@@ -11,7 +11,7 @@ of boxes or seconds runs out.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -112,6 +112,8 @@ class Outcome:
     boxes: int
     seconds: float
     stopped_by: str | None
+    #: The search's state, to resume it with more time (:func:`search`).
+    state: Search | None = field(default=None, repr=False, compare=False)
 
 
 def _axes(question: Question, region: Region, scale: np.ndarray) -> np.ndarray:
@@ -164,50 +166,86 @@ def _volume(region: Region, scale: np.ndarray) -> np.ndarray:
     return np.prod((region.hi - region.lo) / scale[region.chart], axis=1)
 
 
-def search(question: Question, start: Region, options: ProofOptions) -> Outcome:
-    """Decide ``question`` over the boxes of ``start`` (one per chart)."""
-    began = time.perf_counter()
-    # Each chart's region, by chart number, for widths relative to it.
-    scale = np.ones((2, start.lo.shape[1]))
-    scale[start.chart] = np.where(start.hi > start.lo, start.hi - start.lo, 1.0)
-    charts = start.lo.shape[0]
-    pending, lower = start, question.bound(start.lo, start.hi, start.chart)
-    boxes, proven_lower = charts, np.inf
-    worst = (np.inf, None, None)
-    stopped, polishing = None, None
-    while True:
-        done = lower >= -options.tolerance_db
-        if np.any(done):
-            proven_lower = min(proven_lower, float(lower[done].min()))
-            pending, lower = pending.take(~done), lower[~done]
-        if lower.size == 0 or (polishing is not None and polishing <= 0):
-            break
-        if boxes >= options.max_boxes or time.perf_counter() - began >= options.seconds:
-            stopped = "boxes" if boxes >= options.max_boxes else "seconds"
-            break
+@dataclass
+class Search:
+    """The state of a branch and bound, so that it can resume with more time: the open boxes and
+    their lower bounds, and what it found and spent so far."""
+
+    pending: Region
+    lower: np.ndarray
+    scale: np.ndarray
+    charts: int
+    boxes: int
+    seconds: float = 0.0
+    proven_lower: float = np.inf
+    worst: tuple = (np.inf, None, None)
+    polishing: int | None = None
+
+    @classmethod
+    def start(cls, question: Question, start: Region) -> Search:
+        """Every chart's region, bounded once."""
+        # Each chart's region, by chart number, for widths relative to it.
+        scale = np.ones((2, start.lo.shape[1]))
+        scale[start.chart] = np.where(start.hi > start.lo, start.hi - start.lo, 1.0)
+        lower = question.bound(start.lo, start.hi, start.chart)
+        return cls(start, lower, scale, start.lo.shape[0], start.lo.shape[0])
+
+    def step(self, question: Question, options: ProofOptions) -> None:
+        """Split the ``batch`` worst boxes, confirming the margin at their centres."""
+        lower = self.lower
         count = min(options.batch, lower.size)
         chosen = np.argpartition(lower, count - 1)[:count] if count < lower.size else None
-        taken = pending if chosen is None else pending.take(chosen)
+        taken = self.pending if chosen is None else self.pending.take(chosen)
         keep = np.zeros(lower.size, dtype=bool)
         if chosen is not None:
             keep[:] = True
             keep[chosen] = False
         margins = question.confirm(taken.centres, taken.chart)
         at = int(np.argmin(margins))
-        if margins[at] < worst[0]:
-            worst = (float(margins[at]), taken.centres[at], int(taken.chart[at]))
-        if worst[0] < -options.tolerance_db:
-            polishing = options.polish if polishing is None else polishing - 1
-        children = _split(taken, *_choose(question, taken, scale))
-        pending = pending.take(keep).join(children)
-        lower = np.concatenate([lower[keep], question.bound(children.lo, children.hi,
-                                                           children.chart)])  # fmt: skip
-        boxes += children.lo.shape[0]
-    refuted = worst[0] < -options.tolerance_db
-    status = "refuted" if refuted else ("proven" if lower.size == 0 else "undecided")
-    open_fraction = float(_volume(pending, scale).sum() / charts) if lower.size else 0.0
-    least = float(lower.min()) if lower.size else proven_lower
-    return Outcome(
-        status, least, worst[0], worst[1], worst[2], open_fraction, boxes,
-        time.perf_counter() - began, None if refuted or status == "proven" else stopped,
-    )  # fmt: skip
+        if margins[at] < self.worst[0]:
+            self.worst = (float(margins[at]), taken.centres[at], int(taken.chart[at]))
+        if self.worst[0] < -options.tolerance_db:
+            self.polishing = options.polish if self.polishing is None else self.polishing - 1
+        children = _split(taken, *_choose(question, taken, self.scale))
+        self.pending = self.pending.take(keep).join(children)
+        bounds = question.bound(children.lo, children.hi, children.chart)
+        self.lower = np.concatenate([lower[keep], bounds])
+        self.boxes += children.lo.shape[0]
+
+    def prune(self, tolerance_db: float) -> None:
+        """Drop the boxes proven."""
+        done = self.lower >= -tolerance_db
+        if np.any(done):
+            self.proven_lower = min(self.proven_lower, float(self.lower[done].min()))
+            self.pending, self.lower = self.pending.take(~done), self.lower[~done]
+
+    def outcome(self, stopped: str | None, tolerance_db: float) -> Outcome:
+        refuted = self.worst[0] < -tolerance_db
+        status = "refuted" if refuted else ("proven" if self.lower.size == 0 else "undecided")
+        open_volume = _volume(self.pending, self.scale).sum() / self.charts
+        least = float(self.lower.min()) if self.lower.size else self.proven_lower
+        return Outcome(
+            status, least, self.worst[0], self.worst[1], self.worst[2],
+            float(open_volume) if self.lower.size else 0.0, self.boxes, self.seconds,
+            None if status != "undecided" else stopped, self,
+        )  # fmt: skip
+
+
+def search(
+    question: Question, start: Region, options: ProofOptions, resume: Search | None = None
+) -> Outcome:
+    """Decide ``question`` over the boxes of ``start`` (one per chart), or go on with the state
+    of an undecided outcome (``resume``, its budget of seconds counted afresh)."""
+    began = time.perf_counter()
+    state = Search.start(question, start) if resume is None else resume
+    stopped = None
+    while True:
+        state.prune(options.tolerance_db)
+        if state.lower.size == 0 or (state.polishing is not None and state.polishing <= 0):
+            break
+        if state.boxes >= options.max_boxes or time.perf_counter() - began >= options.seconds:
+            stopped = "boxes" if state.boxes >= options.max_boxes else "seconds"
+            break
+        state.step(question, options)
+    state.seconds += time.perf_counter() - began
+    return state.outcome(stopped, options.tolerance_db)
