@@ -77,13 +77,22 @@ def test_the_search_reaches_a_worst_plant_inside_the_box():
 
 
 def _designs(problem):
-    """A library problem's reference designs and the committed library run's designs."""
+    """A library problem's reference designs and the committed library run's designs that miss
+    a spec there (one that meets every spec is not refuted by the enumerating certificate, so it
+    tests nothing here; the test verifies the rest again with the enumerating certificate
+    before comparing)."""
     loop = next(iter(problem.loops.values()))
     found = [ref.design(loop.name) for ref in loop.references.values()]
     for line in (ROOT / "results" / "library" / "records.jsonl").read_text().splitlines():
         record = json.loads(line)
         controller = record.get("controller")
-        if record["problem"] == problem.name and record["method"] != "reference" and controller:
+        met = (record.get("all_specs") or {}).get("certified")
+        if (
+            record["problem"] == problem.name
+            and record["method"] != "reference"
+            and controller
+            and not met
+        ):
             prefilter = record.get("prefilter")
             found.append(Design(TF(**controller), TF(**prefilter) if prefilter else None))
     return loop, found
