@@ -62,30 +62,20 @@ def check(args: argparse.Namespace) -> int:
 
 
 def verify(args: argparse.Namespace) -> int:
-    """``tuner verify``: the certificate of a design; exit 1 if it fails."""
+    """``tuner verify``: the certificate of a design (``--proof``: its proof); exit 1 unless it
+    passes (everything proven)."""
     problem, loop, design = _load_design_args(args)
     if args.proof:
-        return _prove(problem, loop, design, args.json)
-    certificate = api.verify(loop, design)
+        found, key, text = api.verify(loop, design, level="proof"), "proof", texts.proof_text
+    else:
+        found, key, text = api.verify(loop, design), "certificate", texts.certificate_text
     if args.json:
         record = {"problem": problem.name, "loop": loop.name, **_design_head(design),
-                  "certificate": certificate.to_dict()}  # fmt: skip
+                  key: found.to_dict()}  # fmt: skip
         sys.stdout.write(files.dumps(record))
     else:
-        print(texts.certificate_text(loop, design, certificate))
-    return EXIT_OK if certificate.passed else EXIT_FAILED
-
-
-def _prove(problem: Problem, loop: Loop, design: Design, as_json: bool) -> int:
-    """``tuner verify --proof``: exit 1 unless everything is proven."""
-    proof = api.verify(loop, design, level="proof")
-    if as_json:
-        record = {"problem": problem.name, "loop": loop.name, **_design_head(design),
-                  "proof": proof.to_dict()}  # fmt: skip
-        sys.stdout.write(files.dumps(record))
-    else:
-        print(texts.proof_text(loop, design, proof))
-    return EXIT_OK if proof.passed else EXIT_FAILED
+        print(text(loop, design, found))
+    return EXIT_OK if found.passed else EXIT_FAILED
 
 
 def evaluate(args: argparse.Namespace) -> int:
