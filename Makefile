@@ -76,6 +76,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/startup.py --out results/benchmarks
 	$(BIN)/python benchmarks/scoring.py --out results/benchmarks
 	$(BIN)/python benchmarks/scaling.py --out results/benchmarks
+	$(BIN)/python benchmarks/proof.py --out results/benchmarks
 	$(BIN)/python benchmarks/qft_design.py --out results/benchmarks
 	$(BIN)/python benchmarks/hinf_cases.py --check
 	$(BIN)/python benchmarks/hinf_vs_slycot.py --out results/benchmarks
